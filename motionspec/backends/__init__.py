@@ -1,0 +1,1 @@
+"""Evaluation backends: how inequalities are evaluated over time (grid, interval, taylor)."""

@@ -1,0 +1,198 @@
+"""What a constraint or cost plugin is: the interface every term implements.
+
+A term says what it *is*; how it is evaluated (sampled on a grid, enclosed over time
+intervals, made linear in the coefficients) is the compiler's and the backends' business.
+
+- An :class:`Inequality` bounds values ``lower <= value <= upper`` for every t in [0, T].
+  It gives either ``state_values`` (a function of the robot state at one instant, enclosed by
+  the backends) or ``linear_rows`` (rows ``lower <= A X <= upper`` on the decision vector
+  that imply the bound for all t, e.g. B-spline convex hulls).
+- An :class:`Equality` gives a residual at one normalised instant ``at``.
+- A :class:`Cost` gives an integrand; the compiler integrates it over [0, T].
+
+Plugins are classes registered under the entry point groups ``motionspec.constraints``
+and ``motionspec.costs``; ``params_schema`` is the JSON Schema of the term's keys besides
+``type`` and ``name`` (quantity fields carry ``"x-unit"``, target-capable ones ``"x-target"``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from motionspec.dynamics import Dynamics
+from motionspec.errors import SpecError
+from motionspec.spec.model import FootSpec, TaskSpec, TermSpec
+from motionspec.trajectory import BSplineBasis
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """Everything a term may read while it is built: the task, the robot, the dynamics, the
+    basis and the planned joints (q vector order)."""
+
+    task: TaskSpec
+    robot: Any  # motionspec.robot.RobotModel
+    dynamics: Dynamics
+    basis: BSplineBasis
+    joints: tuple[str, ...]
+
+    @property
+    def support_foot(self) -> FootSpec:
+        return self.task.robot.feet[self.task.support]
+
+    @property
+    def n_x(self) -> int:
+        """Length of the decision vector ``X = [T, P]``."""
+        return 1 + len(self.joints) * self.basis.n_free
+
+    def joint_index(self, term: TermSpec, name: str, field_path: str) -> int:
+        """Index of a planned joint; a spec error naming the term's origin otherwise."""
+        if name not in self.joints:
+            raise SpecError(term.origin, f"{field_path}: joint {name!r} is not planned",
+                            f"plan it or use one of {', '.join(self.joints)}")
+        return self.joints.index(name)
+
+    def term_joints(self, term: TermSpec) -> tuple[str, ...]:
+        """The joints a term names (``joints:``), default every planned joint."""
+        names = term.params.get("joints") or self.joints
+        for name in names:
+            self.joint_index(term, name, "joints")
+        return tuple(names)
+
+
+@dataclass
+class State:
+    """Symbolic robot state at one instant, with the dynamics computed on first use."""
+
+    dynamics: Dynamics
+    q: ca.SX
+    qd: ca.SX
+    qdd: ca.SX
+
+    @staticmethod
+    def symbols(dynamics: Dynamics) -> State:
+        n = dynamics.nq
+        return State(dynamics, ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n))
+
+    @cached_property
+    def _inverse(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        return tuple(self.dynamics.inverse(self.q, self.qd, self.qdd))
+
+    @property
+    def tau(self) -> ca.SX:
+        """Joint torques (N m)."""
+        return self._inverse[0]
+
+    @property
+    def wrench(self) -> ca.SX:
+        """Ground wrench on the robot at the support sole, ``[f; n]`` in the sole frame."""
+        return self._inverse[1]
+
+    @property
+    def zmp(self) -> ca.SX:
+        """ZMP ``[x, y]`` (m) in the support sole frame."""
+        return self._inverse[2]
+
+
+@dataclass(frozen=True)
+class LinearRows:
+    """Rows ``lower <= A @ X <= upper`` whose satisfaction implies the inequality for all t.
+
+    ``component[r]`` names the inequality component row ``r`` bounds, ``interval[r]`` the
+    normalised time piece (s_lo, s_hi) it covers.
+    """
+
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    component: tuple[int, ...]
+    interval: tuple[tuple[float, float], ...]
+
+
+class Term:
+    """Base of every plugin: built from its :class:`TermSpec` and the :class:`BuildContext`."""
+
+    type: ClassVar[str]
+    kind: ClassVar[str]
+    params_schema: ClassVar[dict[str, Any]] = {"type": "object", "additionalProperties": False}
+
+    def __init__(self, spec: TermSpec, ctx: BuildContext) -> None:
+        self.spec = spec
+        self.ctx = ctx
+
+    @property
+    def label(self) -> str:
+        """Name for messages: the task's ``name`` or ``type (file:line)``."""
+        return self.spec.name or f"{self.type} ({self.spec.origin.file}:{self.spec.origin.line})"
+
+
+class Inequality(Term):
+    """``lower <= value <= upper`` for every instant of the motion."""
+
+    kind: ClassVar[str] = "inequality"
+    family: ClassVar[str]
+
+    components: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def state_values(self, state: State) -> ca.SX | None:
+        """Values at one instant as a function of the state, or None if not pointwise."""
+        return None
+
+    def linear_rows(self) -> LinearRows | None:
+        """Exact linear rows on X implying the bound for all t, or None."""
+        return None
+
+
+@dataclass
+class Targets:
+    """Named targets and how to read them inside the NLP (a parameter vector)."""
+
+    names: tuple[str, ...]
+    values: np.ndarray
+    symbol: Any = field(default=None)
+
+    def value(self, entry: float | str) -> Any:
+        """A float stays a constant; a target name reads the parameter vector."""
+        if isinstance(entry, str):
+            return self.symbol[self.names.index(entry)]
+        return float(entry)
+
+
+class Equality(Term):
+    """A residual that must vanish at the normalised instant ``at``."""
+
+    kind: ClassVar[str] = "equality"
+
+    components: tuple[str, ...]
+
+    @property
+    def at(self) -> float:
+        return float(self.spec.params["at"])
+
+    def residual(self, q: Any, qd: Any, targets: Targets) -> Any:
+        """Residual (same shape as ``components``) from the state at ``at``."""
+        raise NotImplementedError
+
+    def target_entries(self) -> list[float | str]:
+        """What each component must equal: a float or a target name."""
+        raise NotImplementedError
+
+
+class Cost(Term):
+    """``weight * integral over [0, T] of integrand(state) dt``."""
+
+    kind: ClassVar[str] = "cost"
+
+    def integrand(self, state: State) -> ca.SX:
+        raise NotImplementedError
+
+    @property
+    def weight(self) -> float:
+        return float(self.spec.params.get("weight", 1.0))

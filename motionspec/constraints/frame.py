@@ -1,0 +1,67 @@
+"""Frame position and velocity equalities at a normalised instant."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import casadi as ca
+
+from motionspec.constraints._schema import xyz
+from motionspec.constraints.base import Equality, Targets
+from motionspec.errors import SpecError
+
+_AT = {"type": "number", "minimum": 0, "maximum": 1,
+       "description": "normalised time s = t / T"}
+
+
+class _FrameEquality(Equality):
+    """Components of a frame quantity, in the support sole frame, equal given values."""
+
+    output: ClassVar[int]
+
+    def __init__(self, spec, ctx) -> None:
+        super().__init__(spec, ctx)
+        self.frame = spec.params["frame"]
+        if self.frame not in ctx.dynamics.tree.frames:
+            raise SpecError(spec.origin, f"frame: {self.frame!r} is not a link of the robot",
+                            "name a URDF link that moves with the planned joints")
+        value = spec.params["value"]
+        self.axes = tuple(a for a in "xyz" if a in value)
+        self.entries = [value[a] for a in self.axes]
+        self.components = tuple(f"{self.frame}.{self.type.split('_')[1]}.{a}"
+                                for a in self.axes)
+        self._fun = ctx.dynamics.frame(self.frame)
+
+    def target_entries(self) -> list[float | str]:
+        return list(self.entries)
+
+    def residual(self, q: Any, qd: Any, targets: Targets) -> Any:
+        out = self._fun(q, qd)[self.output]
+        return ca.vertcat(*[out["xyz".index(a)] - targets.value(e)
+                            for a, e in zip(self.axes, self.entries, strict=True)])
+
+
+class FramePosition(_FrameEquality):
+    """Position (m) of ``frame`` at ``at``, in the support sole frame."""
+
+    type: ClassVar[str] = "frame_position"
+    output: ClassVar[int] = 0
+    params_schema: ClassVar[dict] = {
+        "type": "object",
+        "properties": {"frame": {"type": "string"}, "at": _AT, "value": xyz("length")},
+        "required": ["frame", "at", "value"],
+        "additionalProperties": False,
+    }
+
+
+class FrameVelocity(_FrameEquality):
+    """Linear velocity (m/s) of ``frame`` at ``at``, in the support sole frame."""
+
+    type: ClassVar[str] = "frame_velocity"
+    output: ClassVar[int] = 1
+    params_schema: ClassVar[dict] = {
+        "type": "object",
+        "properties": {"frame": {"type": "string"}, "at": _AT, "value": xyz("velocity")},
+        "required": ["frame", "at", "value"],
+        "additionalProperties": False,
+    }

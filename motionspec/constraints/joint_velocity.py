@@ -1,0 +1,42 @@
+"""Joint velocity limits, exact for all t through the convex hull of dq/ds."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from motionspec.constraints._schema import JOINTS, quantity
+from motionspec.constraints.base import Inequality, LinearRows
+from motionspec.constraints.hull import hull_rows
+
+
+class JointVelocity(Inequality):
+    """``|qd_j(t)| <= v_max`` (rad/s) for every planned joint and every t.
+
+    With ``t = s T``, ``qd = (dq/ds) / T``, so the hull rows ``-v_max T <= c <= v_max T`` on
+    the Bernstein coefficients ``c`` of ``dq/ds`` are linear in ``X = [T, P]``.
+    """
+
+    type: ClassVar[str] = "joint_velocity"
+    family: ClassVar[str] = "velocity"
+    params_schema: ClassVar[dict] = {
+        "type": "object",
+        "properties": {
+            "joints": JOINTS,
+            "limits": {"type": "object", "additionalProperties": quantity("angular_velocity")},
+            "subdivisions": {"type": "integer", "minimum": 1, "maximum": 64},
+        },
+        "additionalProperties": False,
+    }
+
+    def __init__(self, spec, ctx) -> None:
+        super().__init__(spec, ctx)
+        self.joints = ctx.term_joints(spec)
+        overrides = spec.params.get("limits", {})
+        vmax = np.array([overrides.get(j, ctx.robot.velocity_limit(j)) for j in self.joints])
+        self.components = tuple(f"qd[{j}]" for j in self.joints)
+        self.lower, self.upper = -vmax.astype(float), vmax.astype(float)
+
+    def linear_rows(self) -> LinearRows:
+        return hull_rows(self, deriv=1, scale_by_duration=True)

@@ -1,0 +1,1 @@
+"""Built-in cost terms (registered under the ``motionspec.costs`` entry point group)."""

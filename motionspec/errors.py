@@ -1,0 +1,60 @@
+"""The exceptions motionspec raises; the CLI turns each into a one-line message and an exit code."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class MotionspecError(Exception):
+    """Root of every error motionspec raises on purpose."""
+
+    exit_code = 1
+
+
+@dataclass
+class Origin:
+    """Where a value came from: a file, a line (1-based, if known) and a key path."""
+
+    file: str
+    line: int | None = None
+    path: str = ""
+
+    def __str__(self) -> str:
+        where = self.file if self.line is None else f"{self.file}:{self.line}"
+        return f"{where}: {self.path}" if self.path else where
+
+
+class SpecError(MotionspecError):
+    """Bad input: a task, robot or result file that cannot be used as written (exit code 2).
+
+    The message is one line: ``file:line: field: problem; fix``.
+    """
+
+    exit_code = 2
+
+    def __init__(self, origin: Origin | str, problem: str, fix: str = "") -> None:
+        self.origin = origin
+        self.problem = problem
+        self.fix = fix
+        text = f"{origin}: {problem}"
+        if fix:
+            text += f"; {fix}"
+        super().__init__(text)
+
+
+class RobotError(SpecError):
+    """A robot file or URDF that cannot be turned into a model (unknown joint, frame, ...)."""
+
+
+class SolveError(MotionspecError):
+    """The optimiser did not find an acceptable solution (exit code 1)."""
+
+
+class UnreachableError(MotionspecError):
+    """Replanning targets outside what the certified box can reach (exit code 3)."""
+
+    exit_code = 3
+
+
+class CertificationError(MotionspecError):
+    """A certificate could not be established within its budget."""

@@ -1,0 +1,602 @@
+"""Interval evaluation of a CasADi SX ``Function`` by interpreting its instruction tape.
+
+:class:`IntervalFunction` compiles the tape of an SX function once (``n_instructions``,
+``instruction_id``, ``instruction_input``, ``instruction_output``, ``instruction_constant``,
+``sz_w``) into a list of steps, and then evaluates it over MANY boxes per call: every work slot
+holds two numpy arrays, the lower and upper bounds of that intermediate value in every box, so
+the per-call cost is one pass over the tape with numpy work over the box dimension.
+
+Why hand-written
+----------------
+* Codac 2 evaluates a CasADi graph's shared sub-expressions as a tree (a 6-DOF torque took
+  ~10 s per box: the cost grows exponentially with the depth of sharing), and importing it
+  switches the whole process to upward rounding, which changes numpy and CasADi results.
+* mpmath.iv and python-flint (arb) are rigorous but ~20x slower, and scalar: they are the test
+  oracles, not the engine.
+* CasADi has no interval type. Its tape, however, is exactly the DAG with sharing preserved,
+  in evaluation order, with the work-slot reuse already done: interpreting it costs one
+  interval operation per instruction.
+
+Why sound
+---------
+* Every inexact result is rounded outward by ``|x| * 2**-52 + 2**-1074``, which is at least
+  one ulp in any rounding mode; numpy's transcendental functions get 16 ulps of slack, as they
+  are not correctly rounded (the tests check the real error stays below half of that).
+* Functions are evaluated at end points only where monotone; sin/cos test for interior
+  extrema in turns (``x / 2 pi``, where the critical phases are exact) with a margin far
+  above the rounding error, so an interval near a critical point includes the extremum.
+* NaN is never a bound. A NaN bound marks a value as undefined ("poison"): NaN inputs,
+  domain violations (sqrt/log/pow of bad arguments, tan poles), division by an interval
+  containing 0, ``0 * inf`` and overflow of a lower bound all poison, poison propagates
+  through every operation, and poisoned outputs are returned as ``[-inf, inf]``.
+  Structurally zero outputs are exactly 0.
+* Unknown operations raise :class:`NotImplementedError` when the tape is compiled, never
+  at evaluation time and never silently.
+
+See :mod:`motionspec.interval.arith` for the rules of each operation.
+
+Usage notes for callers
+-----------------------
+* CasADi does no common-subexpression elimination by default; apply it before building the
+  function (it also tightens the enclosure where duplicated sub-trees meet)::
+
+      outs = casadi.cse(outs)
+      F = IntervalFunction(casadi.Function("g", ins, outs))
+
+* MX functions must be expanded first (``f.expand()``); ``casadi.if_else`` becomes a pair of
+  ``if_else_zero`` that encloses poorly when the condition is undecided: split the domain
+  where the condition changes instead.
+* The engine evaluates the natural interval extension; mean-value and Taylor forms are built
+  by calling it on Jacobian functions (``casadi.jacobian``, ``casadi.jtimes``), which are SX
+  functions like any other.
+* Batch many boxes per call: the interpretive overhead is per instruction, not per box.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import threading
+from collections import Counter
+from collections.abc import Callable, Sequence
+from types import MappingProxyType
+from typing import Any, NamedTuple
+
+import casadi
+import numpy as np
+import numpy.typing as npt
+
+from motionspec.interval import arith
+from motionspec.interval.arith import Array, Interval
+
+__all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
+
+#: Input bounds: one array per function input (or a single array for a one-input function).
+Bounds = npt.ArrayLike | Sequence[npt.ArrayLike]
+
+#: CasADi operation code -> name (``casadi.OP_ADD`` -> ``"OP_ADD"``).
+_OP_NAMES: MappingProxyType[int, str] = MappingProxyType(
+    {
+        int(getattr(casadi, name)): name
+        for name in dir(casadi)
+        if name.startswith("OP_") and isinstance(getattr(casadi, name), int)
+    }
+)
+
+_UNARY: MappingProxyType[int, Callable[[Array, Array], Interval]] = MappingProxyType(
+    {
+        casadi.OP_ASSIGN: arith.identity,
+        casadi.OP_NEG: arith.neg,
+        casadi.OP_TWICE: arith.twice,
+        casadi.OP_SQ: arith.sq,
+        casadi.OP_INV: arith.inv,
+        casadi.OP_SQRT: arith.sqrt,
+        casadi.OP_EXP: arith.exp,
+        casadi.OP_EXPM1: arith.expm1,
+        casadi.OP_LOG: arith.log,
+        casadi.OP_LOG1P: arith.log1p,
+        casadi.OP_SIN: arith.sin,
+        casadi.OP_COS: arith.cos,
+        casadi.OP_TAN: arith.tan,
+        casadi.OP_ASIN: arith.asin,
+        casadi.OP_ACOS: arith.acos,
+        casadi.OP_ATAN: arith.atan,
+        casadi.OP_SINH: arith.sinh,
+        casadi.OP_COSH: arith.cosh,
+        casadi.OP_TANH: arith.tanh,
+        casadi.OP_FABS: arith.fabs,
+        casadi.OP_FLOOR: arith.floor,
+        casadi.OP_CEIL: arith.ceil,
+        casadi.OP_SIGN: arith.sign,
+        casadi.OP_NOT: arith.logic_not,
+    }
+)
+
+_BINARY: MappingProxyType[int, Callable[[Array, Array, Array, Array], Interval]] = (
+    MappingProxyType(
+        {
+            casadi.OP_ADD: arith.add,
+            casadi.OP_SUB: arith.sub,
+            casadi.OP_MUL: arith.mul,
+            casadi.OP_DIV: arith.div,
+            casadi.OP_POW: arith.pow,
+            casadi.OP_CONSTPOW: arith.pow,
+            casadi.OP_FMIN: arith.fmin,
+            casadi.OP_FMAX: arith.fmax,
+            casadi.OP_ATAN2: arith.atan2,
+            casadi.OP_HYPOT: arith.hypot,
+            casadi.OP_LT: arith.lt,
+            casadi.OP_LE: arith.le,
+            casadi.OP_EQ: arith.eq,
+            casadi.OP_NE: arith.ne,
+            casadi.OP_AND: arith.logic_and,
+            casadi.OP_OR: arith.logic_or,
+            casadi.OP_IF_ELSE_ZERO: arith.if_else_zero,
+        }
+    )
+)
+
+def op_name(code: int) -> str:
+    """The ``casadi.OP_*`` name of an operation code (``"OP_<code>"`` if unknown)."""
+    return _OP_NAMES.get(int(code), f"OP_{int(code)}")
+
+
+def supported_operations() -> frozenset[str]:
+    """Names of the ``casadi.OP_*`` codes the interpreter can compile."""
+    structural = {casadi.OP_INPUT, casadi.OP_OUTPUT, casadi.OP_CONST, casadi.OP_PARAMETER}
+    return frozenset(op_name(c) for c in (*_UNARY, *_BINARY, *structural))
+
+
+class TraceStep(NamedTuple):
+    """One executed instruction, as returned by :meth:`IntervalFunction.trace`."""
+
+    instruction: int
+    op: str
+    args: tuple[Interval, ...]
+    result: Interval
+
+
+
+class _Group(NamedTuple):
+    """Instructions of one tape level that share a handler: one numpy batch per call."""
+
+    fn: Callable[..., Interval]
+    args: tuple[slice | npt.NDArray[np.intp], ...]  # work rows of each operand, per member
+    out: slice  # work rows of the results (contiguous by construction)
+    param: Array | None  # per-member constant, shape (k, 1), for mul_const / div_const
+
+
+class _Value(NamedTuple):
+    """One SSA value of the tape (a work slot between two writes)."""
+
+    instruction: int
+    level: int
+    key: Any  # group key: equal keys at the same level run as one batch
+    fn: Callable[..., Interval] | None  # None for inputs and constants
+    args: tuple[int, ...]  # value ids fed to fn
+    param: float | None  # per-member constant of a vectorised-constant handler
+    operands: tuple[int, ...]  # value ids of the original instruction (for trace)
+
+
+def _const_interval(c: float) -> tuple[float, float]:
+    """A CasADi constant as a point interval.
+
+    ``+inf`` stands for "a number above MAX" ([MAX, inf]), ``-inf`` likewise; NaN is poison.
+    """
+    if math.isnan(c):
+        return math.nan, math.nan
+    if c == math.inf:
+        return arith.MAX, math.inf
+    if c == -math.inf:
+        return -math.inf, -arith.MAX
+    return c, c
+
+
+def _rows(ids: Sequence[int]) -> slice | npt.NDArray[np.intp]:
+    """Row selector: a slice (a view, no copy) when the rows are consecutive."""
+    first = ids[0]
+    if all(r == first + i for i, r in enumerate(ids)):
+        return slice(first, first + len(ids))
+    return np.asarray(ids, dtype=np.intp)
+
+
+class IntervalFunction:
+    """A CasADi SX function evaluated in interval arithmetic over many boxes at once.
+
+    Compiled once from ``f``; each call evaluates the natural interval extension of every
+    output over every box. The tape is turned into single-assignment form and scheduled by
+    level: the instructions of one level that use the same operation run as one numpy call
+    over a (members x boxes) array, so the Python overhead is per (level, operation), not per
+    instruction. Soundness does not depend on the grouping: every operation is elementwise.
+    See the module docstring for why the enclosures are sound.
+
+    Args:
+        f: an SX function (``f.is_a("SXFunction")``); expand MX functions first.
+        chunk: boxes evaluated together; larger batches run in chunks of this many boxes.
+            It bounds the memory (2 x 8 bytes per tape value and box, kept per thread
+            between calls) and keeps the temporaries in cache; ~1,000 is fastest here.
+
+    Raises:
+        TypeError: ``f`` is not an SX function.
+        NotImplementedError: the tape uses an operation without an interval extension (the
+            message names the ``casadi.OP_*`` operation).
+    """
+
+    def __init__(self, f: casadi.Function, chunk: int = 1024) -> None:
+        if not isinstance(f, casadi.Function) or not f.is_a("SXFunction"):
+            kind = f.class_name() if isinstance(f, casadi.Function) else type(f).__name__
+            raise TypeError(
+                f"IntervalFunction needs a casadi SX Function, got {kind}; "
+                "for an MX function pass f.expand()"
+            )
+        self._f = f
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1, got {chunk}")
+        self._chunk = int(chunk)
+        self._local = threading.local()
+        self._nnz_in = tuple(int(f.nnz_in(i)) for i in range(f.n_in()))
+        self._numel_in = tuple(int(f.numel_in(i)) for i in range(f.n_in()))
+        self._nnz_out = tuple(int(f.nnz_out(i)) for i in range(f.n_out()))
+        self._numel_out = tuple(int(f.numel_out(i)) for i in range(f.n_out()))
+        # column-major dense index of each nonzero, for the dense call layout
+        self._find_in = tuple(
+            np.asarray(f.sparsity_in(i).find(), dtype=np.intp) for i in range(f.n_in())
+        )
+        self._find_out = tuple(
+            np.asarray(f.sparsity_out(i).find(), dtype=np.intp) for i in range(f.n_out())
+        )
+        self._compile(f)
+
+    # ------------------------------------------------------------------ compilation
+
+    def _compile(self, f: casadi.Function) -> None:
+        """Read the tape once: SSA values, levels, groups, rows; raise on unknown ops."""
+        values: list[_Value] = []
+        inputs: list[tuple[int, int, int]] = []  # (value, input, nonzero)
+        consts: dict[int, tuple[float, float]] = {}  # value -> (lo, hi)
+        finite: dict[int, float] = {}  # value -> finite constant (for specialisation)
+        outputs: dict[tuple[int, int], int] = {}  # (output, nonzero) -> value
+        slot: dict[int, int] = {}  # work slot -> value currently in it
+        partials: dict[tuple[Any, ...], Callable[..., Interval]] = {}
+        counts: Counter[str] = Counter()
+
+        for k in range(f.n_instructions()):
+            op = int(f.instruction_id(k))
+            ins = [int(i) for i in f.instruction_input(k)]
+            outs = [int(i) for i in f.instruction_output(k)]
+            counts[op_name(op)] += 1
+            if op == casadi.OP_OUTPUT:
+                # instruction_input: [work slot]; instruction_output: [output, nonzero]
+                outputs[(outs[0], outs[1])] = slot[ins[0]]
+                continue
+            vid = len(values)
+            if op == casadi.OP_INPUT:
+                # instruction_input: [input, nonzero]; instruction_output: [work slot]
+                inputs.append((vid, ins[0], ins[1]))
+                values.append(_Value(k, 0, None, None, (), None, ()))
+            elif op in (casadi.OP_CONST, casadi.OP_PARAMETER):
+                if op == casadi.OP_CONST:
+                    c = float(f.instruction_constant(k))
+                    consts[vid] = _const_interval(c)
+                    if math.isfinite(c):
+                        finite[vid] = c
+                else:
+                    # a free variable: CasADi refuses to evaluate it; any real is possible
+                    consts[vid] = (-math.inf, math.inf)
+                values.append(_Value(k, 0, None, None, (), None, ()))
+            elif op in _UNARY or op in _BINARY:
+                operands = tuple(slot[i] for i in ins[: 1 if op in _UNARY else 2])
+                fn, args, param, key = self._specialise(op, operands, finite, partials)
+                level = 1 + max(values[a].level for a in args) if args else 0
+                values.append(_Value(k, level, key, fn, args, param, operands))
+            else:
+                raise NotImplementedError(
+                    f"interval evaluation of CasADi operation {op_name(op)} (code {op}) is "
+                    f"not supported (function {f.name()!r}, instruction {k}); supported: "
+                    + ", ".join(sorted(supported_operations()))
+                )
+            slot[outs[0]] = vid
+
+        # rows: inputs, constants, then the groups in level order (members consecutive)
+        by_group: dict[tuple[int, Any], list[int]] = {}
+        for vid, v in enumerate(values):
+            if v.fn is not None:
+                by_group.setdefault((v.level, v.key), []).append(vid)
+        order = [vid for vid, _, _ in inputs] + list(consts)
+        for key in sorted(by_group, key=lambda g: g[0]):  # stable: first appearance in level
+            order.extend(by_group[key])
+        row = {vid: r for r, vid in enumerate(order)}
+
+        self._n_rows = len(order)
+        self._input_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = []
+        for i in range(f.n_in()):
+            members = [(row[vid], nz) for vid, inp, nz in inputs if inp == i]
+            self._input_loads.append(
+                (
+                    np.asarray([r for r, _ in members], dtype=np.intp),
+                    np.asarray([nz for _, nz in members], dtype=np.intp),
+                )
+            )
+        self._const_rows = np.asarray([row[v] for v in consts], dtype=np.intp)
+        self._const_lo = np.asarray([lo for lo, _ in consts.values()], dtype=np.float64)
+        self._const_hi = np.asarray([hi for _, hi in consts.values()], dtype=np.float64)
+
+        self._groups: list[_Group] = []
+        for key in sorted(by_group, key=lambda g: g[0]):
+            members = by_group[key]
+            first = values[members[0]]
+            out_rows = [row[m] for m in members]
+            args = tuple(
+                _rows([row[values[m].args[p]] for m in members]) for p in range(len(first.args))
+            )
+            param = None
+            if first.param is not None:
+                param = np.asarray([[values[m].param] for m in members], dtype=np.float64)
+            self._groups.append(
+                _Group(first.fn, args, slice(out_rows[0], out_rows[-1] + 1), param)
+            )
+
+        self._output_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = []
+        for o in range(f.n_out()):
+            nzs = sorted(nz for (oo, nz) in outputs if oo == o)
+            self._output_loads.append(
+                (
+                    np.asarray([row[outputs[(o, nz)]] for nz in nzs], dtype=np.intp),
+                    np.asarray(nzs, dtype=np.intp),
+                )
+            )
+        self._values = values
+        self._row = row
+        self._op_counts = counts
+        self._n_instructions = int(f.n_instructions())
+
+    @staticmethod
+    def _specialise(
+        op: int,
+        operands: tuple[int, ...],
+        finite: dict[int, float],
+        partials: dict[tuple[Any, ...], Callable[..., Interval]],
+    ) -> tuple[Callable[..., Interval], tuple[int, ...], float | None, Any]:
+        """Handler, operand values, per-member constant and group key of one operation.
+
+        Specialises where an operand is a known constant, and where both operands are the
+        same value (which also tightens the enclosure: x*x is x**2, x+x is 2*x).
+        """
+        if op in _UNARY:
+            fn = _UNARY[op]
+            return fn, operands, None, fn
+        a, b = operands
+        if op == casadi.OP_MUL:
+            if a == b:
+                return arith.sq, (a,), None, arith.sq
+            if b in finite:
+                return arith.mul_const, (a,), finite[b], arith.mul_const
+            if a in finite:
+                return arith.mul_const, (b,), finite[a], arith.mul_const
+        elif op == casadi.OP_ADD and a == b:
+            return arith.twice, (a,), None, arith.twice
+        elif op == casadi.OP_DIV and b in finite:
+            return arith.div_const, (a,), finite[b], arith.div_const
+        elif op in (casadi.OP_POW, casadi.OP_CONSTPOW) and b in finite:
+            p = finite[b]
+            if p.is_integer() and abs(p) < 2.0**53:
+                n = int(p)
+                if n == 1:
+                    return arith.identity, (a,), None, arith.identity
+                if n == 2:
+                    return arith.sq, (a,), None, arith.sq
+                key: tuple[Any, ...] = ("pow_int", n)
+                fn = partials.setdefault(key, functools.partial(arith.pow_int, n=n))
+            else:
+                key = ("pow_real", p)
+                fn = partials.setdefault(key, functools.partial(arith.pow_real, p=p))
+            return fn, (a,), None, key
+        fn = _BINARY[op]
+        return fn, operands, None, fn
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def function(self) -> casadi.Function:
+        """The CasADi function this was compiled from."""
+        return self._f
+
+    @property
+    def n_in(self) -> int:
+        """Number of function inputs."""
+        return len(self._nnz_in)
+
+    @property
+    def n_out(self) -> int:
+        """Number of function outputs."""
+        return len(self._nnz_out)
+
+    @property
+    def n_instructions(self) -> int:
+        """Number of tape instructions (including inputs, constants and outputs)."""
+        return self._n_instructions
+
+    @property
+    def n_batches(self) -> int:
+        """Number of numpy operation batches per call (groups of same-level instructions)."""
+        return len(self._groups)
+
+    @property
+    def op_counts(self) -> dict[str, int]:
+        """How many instructions of each ``casadi.OP_*`` kind the tape has."""
+        return dict(self._op_counts)
+
+    def __repr__(self) -> str:
+        return (
+            f"IntervalFunction({self._f.name()!r}, n_in={self.n_in}, n_out={self.n_out}, "
+            f"instructions={self.n_instructions}, batches={self.n_batches})"
+        )
+
+    # ------------------------------------------------------------------ evaluation
+
+    def __call__(self, lo: Bounds, hi: Bounds) -> tuple[list[Array], list[Array]]:
+        """Enclose every output over every box; dense layout.
+
+        Args:
+            lo, hi: lower and upper bounds of the inputs: one array of shape
+                ``(n_boxes, numel)`` per function input (a list of them, or a single array
+                if the function has one input). Matrix inputs are flattened column-major, as
+                CasADi does; entries at structural zeros are ignored. A row count of 1 (or a
+                1-D array) is broadcast to all boxes. NaN bounds mean "unknown".
+
+        Returns:
+            ``(lo_outs, hi_outs)``: lists with one array of shape ``(n_boxes, numel)`` per
+            output. Structural zeros are exactly 0; outputs that are undefined somewhere in
+            a box (see the module docstring) are ``[-inf, inf]`` there.
+
+        Raises:
+            ValueError: bad shapes, or a lower bound above its upper bound.
+        """
+        return self._evaluate(lo, hi, dense=True)
+
+    def call_nonzeros(self, lo: Bounds, hi: Bounds) -> tuple[list[Array], list[Array]]:
+        """Like :meth:`__call__`, but inputs and outputs hold nonzeros only:
+        shape ``(n_boxes, nnz)`` in CasADi's nonzero order."""
+        return self._evaluate(lo, hi, dense=False)
+
+    def trace(self, lo: Bounds, hi: Bounds) -> list[TraceStep]:
+        """Evaluate like :meth:`__call__` (same code path, all boxes in one chunk) and return
+        every instruction's operands and result, poison still as NaN, in tape order: for
+        finding which instruction widens an enclosure, and for checking each operation
+        against an oracle."""
+        ins_lo, ins_hi, n = self._prepare(lo, hi, dense=True)
+        w_lo, w_hi = self._run(ins_lo, ins_hi, 0, n)
+        w_lo, w_hi = w_lo.copy(), w_hi.copy()  # the work arrays are reused by later calls
+        steps: list[TraceStep] = []
+        for vid, v in enumerate(self._values):
+            r = self._row[vid]
+            args = tuple((w_lo[self._row[a]], w_hi[self._row[a]]) for a in v.operands)
+            name = op_name(int(self._f.instruction_id(v.instruction)))
+            steps.append(TraceStep(v.instruction, name, args, (w_lo[r], w_hi[r])))
+        return steps
+
+    def _buffers(self, m: int) -> tuple[Array, Array]:
+        """Work arrays for ``m`` boxes, kept per thread and reused: fresh multi-megabyte
+        arrays cost page faults on every call (measured: 40% of the time at 1,000 boxes)."""
+        width = max(m, self._chunk)
+        bufs = getattr(self._local, "buffers", None)
+        if bufs is None or bufs[0].shape[1] < width:
+            bufs = (np.empty((self._n_rows, width)), np.empty((self._n_rows, width)))
+            self._local.buffers = bufs
+        return bufs[0][:, :m], bufs[1][:, :m]
+
+    def _run(self, ins_lo: list[Array], ins_hi: list[Array], s: int, e: int) -> Interval:
+        """Evaluate the boxes ``s:e``; return the work arrays (rows x boxes), which are
+        reused by the next call on this thread."""
+        w_lo, w_hi = self._buffers(e - s)
+        for (rows, nzs), il, ih in zip(self._input_loads, ins_lo, ins_hi, strict=True):
+            if il.shape[1] != 1:
+                il, ih = il[:, s:e], ih[:, s:e]
+            w_lo[rows] = il[nzs]
+            w_hi[rows] = ih[nzs]
+        w_lo[self._const_rows] = self._const_lo[:, None]
+        w_hi[self._const_rows] = self._const_hi[:, None]
+        with np.errstate(all="ignore"):
+            for fn, args, out, param in self._groups:
+                if len(args) == 2:
+                    a, b = args
+                    r_lo, r_hi = fn(w_lo[a], w_hi[a], w_lo[b], w_hi[b])
+                elif param is None:
+                    (a,) = args
+                    r_lo, r_hi = fn(w_lo[a], w_hi[a])
+                else:
+                    (a,) = args
+                    r_lo, r_hi = fn(w_lo[a], w_hi[a], param)
+                w_lo[out] = r_lo
+                w_hi[out] = r_hi
+        return w_lo, w_hi
+
+    def _evaluate(self, lo: Bounds, hi: Bounds, dense: bool) -> tuple[list[Array], list[Array]]:
+        ins_lo, ins_hi, n = self._prepare(lo, hi, dense)
+        outs_lo = [np.zeros((m, n)) for m in self._nnz_out]
+        outs_hi = [np.zeros((m, n)) for m in self._nnz_out]
+        for s in range(0, n, self._chunk):
+            e = min(n, s + self._chunk)
+            w_lo, w_hi = self._run(ins_lo, ins_hi, s, e)
+            for (rows, nzs), olo, ohi in zip(self._output_loads, outs_lo, outs_hi, strict=True):
+                olo[nzs, s:e] = w_lo[rows]
+                ohi[nzs, s:e] = w_hi[rows]
+        res_lo: list[Array] = []
+        res_hi: list[Array] = []
+        for i, (olo, ohi) in enumerate(zip(outs_lo, outs_hi, strict=True)):
+            bad = np.isnan(olo) | np.isnan(ohi)
+            olo[bad] = -math.inf
+            ohi[bad] = math.inf
+            if dense and self._numel_out[i] != self._nnz_out[i]:
+                dlo = np.zeros((n, self._numel_out[i]))
+                dhi = np.zeros((n, self._numel_out[i]))
+                dlo[:, self._find_out[i]] = olo.T
+                dhi[:, self._find_out[i]] = ohi.T
+            else:
+                dlo = np.ascontiguousarray(olo.T)
+                dhi = np.ascontiguousarray(ohi.T)
+            res_lo.append(dlo)
+            res_hi.append(dhi)
+        return res_lo, res_hi
+
+    def _prepare(self, lo: Bounds, hi: Bounds, dense: bool) -> tuple[list[Array], list[Array], int]:
+        """Validate the inputs; return them as (nnz, rows) arrays (rows 1 or n) and n."""
+        lo_list = self._as_list(lo, "lo")
+        hi_list = self._as_list(hi, "hi")
+        widths = self._numel_in if dense else self._nnz_in
+        ins_lo: list[Array] = []
+        ins_hi: list[Array] = []
+        rows: list[int] = []
+        for i, (l_raw, h_raw) in enumerate(zip(lo_list, hi_list, strict=True)):
+            l_arr = self._as_2d(l_raw, widths[i], i, "lo")
+            h_arr = self._as_2d(h_raw, widths[i], i, "hi")
+            if l_arr.shape[0] != h_arr.shape[0]:
+                raise ValueError(
+                    f"input {i}: lo has {l_arr.shape[0]} rows but hi has {h_arr.shape[0]}"
+                )
+            if np.any(l_arr > h_arr):
+                raise ValueError(f"input {i}: a lower bound is above its upper bound")
+            if dense and self._numel_in[i] != self._nnz_in[i]:
+                l_arr = l_arr[:, self._find_in[i]]
+                h_arr = h_arr[:, self._find_in[i]]
+            l_t = np.array(l_arr.T, dtype=np.float64, order="C")
+            h_t = np.array(h_arr.T, dtype=np.float64, order="C")
+            # [inf, inf] and [-inf, -inf] are not intervals of reals: unknown, like NaN
+            bad = np.isnan(l_t) | np.isnan(h_t) | (l_t == math.inf) | (h_t == -math.inf)
+            if bad.any():
+                l_t[bad] = math.nan
+                h_t[bad] = math.nan
+            ins_lo.append(l_t)
+            ins_hi.append(h_t)
+            rows.append(l_arr.shape[0])
+        n = max(rows, default=1)
+        for i, r in enumerate(rows):
+            if r not in (1, n):
+                raise ValueError(
+                    f"input {i} has {r} boxes but another input has {n} (use 1 to broadcast)"
+                )
+        return ins_lo, ins_hi, n
+
+    def _as_list(self, x: Bounds, what: str) -> list[Any]:
+        if isinstance(x, np.ndarray):
+            if self.n_in != 1:
+                raise ValueError(
+                    f"{what}: the function has {self.n_in} inputs; pass a list of {self.n_in} "
+                    "arrays"
+                )
+            return [x]
+        items = list(x)  # type: ignore[arg-type]
+        if len(items) != self.n_in:
+            raise ValueError(f"{what}: expected {self.n_in} input arrays, got {len(items)}")
+        return items
+
+    @staticmethod
+    def _as_2d(x: Any, width: int, i: int, what: str) -> Array:
+        arr = np.asarray(x, dtype=np.float64)
+        if arr.ndim == 1:
+            arr = arr.reshape(1, -1)
+        if arr.ndim != 2 or arr.shape[1] != width:
+            raise ValueError(
+                f"input {i} {what}: expected shape (n_boxes, {width}), got {np.shape(x)}"
+            )
+        return arr

@@ -1,0 +1,210 @@
+"""Semi-infinite program -> finite NLP on a time grid.
+
+The pointwise inequalities (torque, ZMP, ...) and the cost integrand are one SX function of
+the state at an instant; it is ``map``-ped over the grid and the quadrature nodes, so the
+NLP's graph holds the dynamics once however many instants there are, and its derivatives
+(exact Hessian included) are derivatives of that one function.
+
+The joint position/velocity limits enter as linear rows (B-spline convex hulls): exact for
+all t, not just on the grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from motionspec.constraints.base import State
+from motionspec.sip.problem import Problem
+
+QUADRATURE_PER_SPAN = 4
+
+
+@dataclass(frozen=True)
+class Nlp:
+    """``min f(X, p) s.t. lbg <= g(X, p) <= ubg, lbx <= X <= ubx``; ``p`` holds the targets.
+
+    ``jac_g`` and ``hess_lag`` are the exact derivatives, assembled from the pointwise
+    function's own Jacobian and Hessian (see :func:`build_nlp`). ``blocks`` describes g:
+    (kind, term index, first row, number of rows).
+    """
+
+    x: ca.MX
+    p: ca.MX
+    f: ca.MX
+    g: ca.MX
+    jac_g: ca.Function
+    hess_lag: ca.Function
+    lbg: np.ndarray
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    samples: np.ndarray
+    blocks: tuple[tuple[str, int, int, int], ...]
+
+    def as_dict(self) -> dict[str, ca.MX]:
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+
+def pointwise_function(problem: Problem) -> ca.Function:
+    """``z -> (values of every pointwise inequality, T * cost integrand)``.
+
+    ``z = [q; dq/ds; d2q/ds2; T]`` is linear in the decision vector at any fixed instant, so
+    the NLP's derivatives are this function's derivatives times constant matrices.
+    """
+    n = len(problem.joints)
+    z = ca.SX.sym("z", 3 * n + 1)
+    duration = z[3 * n]
+    state = State(problem.dynamics, z[:n], z[n:2 * n] / duration,
+                  z[2 * n:3 * n] / duration**2)
+    values = [term.state_values(state) for term in problem.pointwise]
+    integrand = sum((c.weight * c.integrand(state) for c in problem.costs), ca.SX(0))
+    return ca.Function(
+        "pointwise", [z],
+        [ca.cse(ca.vertcat(*values)) if values else ca.SX(0, 1), ca.cse(duration * integrand)],
+        ["z"], ["values", "cost"],
+    )
+
+
+def lift_matrix(problem: Problem, s: float) -> np.ndarray:
+    """Constant ``D`` with ``z(s) = D @ X``, ``z = [q; dq/ds; d2q/ds2; T]``."""
+    basis, n = problem.basis, len(problem.joints)
+    d = np.zeros((3 * n + 1, problem.n_x))
+    for k in range(3):
+        row = basis.basis_matrix(np.array([s]), k)[0]
+        for j in range(n):
+            d[k * n + j, 1 + j * basis.n_free: 1 + (j + 1) * basis.n_free] = row
+    d[3 * n, 0] = 1.0
+    return d
+
+
+def trajectory(problem: Problem, x: ca.MX, s: np.ndarray) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """Symbolic ``(q, qd, qdd)``, each (n_joints x len(s)), at normalised instants ``s``."""
+    basis = problem.basis
+    duration = x[0]
+    coef = ca.reshape(x[1:], basis.n_free, len(problem.joints))  # column j: joint j
+    b0, b1, b2 = (ca.DM(basis.basis_matrix(s, k)) for k in range(3))
+    q = ca.mtimes(b0, coef).T
+    qd = ca.mtimes(b1, coef).T / duration
+    qdd = ca.mtimes(b2, coef).T / duration**2
+    return q, qd, qdd
+
+
+def _pointwise_derivatives(point: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """Per-instant Jacobian of the values and Hessian of ``lam . values + mu * cost``."""
+    z = point.mx_in(0)
+    zs = ca.SX.sym("z", z.numel())
+    values, cost = point(zs)
+    lam = ca.SX.sym("lam", values.numel())
+    mu = ca.SX.sym("mu")
+    jac = ca.Function("pointwise_jac", [zs], [ca.cse(ca.jacobian(values, zs))])
+    hess = ca.hessian(ca.dot(lam, values) + mu * cost, zs)[0]
+    return jac, ca.Function("pointwise_hess", [zs, lam, mu], [ca.cse(hess)])
+
+
+def build_nlp(problem: Problem, samples: np.ndarray,
+              tightening: np.ndarray | None = None) -> Nlp:
+    """The grid NLP: pointwise inequalities at ``samples`` (normalised instants).
+
+    ``tightening`` (len(samples) x n_components, >= 0) shrinks each pointwise bound at each
+    sample by that amount; the certified planner uses it where enclosures over-estimate.
+
+    Derivatives: IPOPT needs the exact Hessian (a limited-memory one does not converge on
+    these problems), and CasADi's automatic one pushes every direction of X through the
+    dynamics at every instant. Since ``z_k = D_k X`` is linear, the Hessian is instead
+    ``sum_k D_k' H(z_k) D_k`` with ``H`` the per-instant Hessian (37 x 37), built once
+    symbolically; the Jacobian likewise.
+    """
+    samples = np.asarray(samples, dtype=float)
+    x = ca.MX.sym("X", problem.n_x)
+    targets = problem.targets()
+    p = ca.MX.sym("p", len(targets.names))
+    targets.symbol = p
+    lam_f = ca.MX.sym("lam_f")
+    point = pointwise_function(problem)
+    point_jac, point_hess = _pointwise_derivatives(point)
+
+    nodes, weights = problem.basis.quadrature(QUADRATURE_PER_SPAN)
+    n_grid, n_quad = len(samples), len(nodes)
+    lifts = [lift_matrix(problem, s) for s in np.concatenate([samples, nodes])]
+    d_grid = _sparse(np.vstack(lifts[:n_grid])) if n_grid else None
+    d_quad = _sparse(np.vstack(lifts[n_grid:]))
+    nz = point.size1_in(0)
+    z_quad = ca.reshape(ca.mtimes(d_quad, x), nz, n_quad)
+    _, cost_q = point.map(n_quad)(z_quad)
+    cost = ca.mtimes(cost_q, ca.DM(weights))
+
+    g, lbg, ubg, blocks = [], [], [], []
+    row = 0
+
+    def add(kind: str, index: int, expr, lo, hi) -> None:
+        nonlocal row
+        n = expr.numel()
+        g.append(ca.vec(expr))
+        lbg.append(np.broadcast_to(lo, (n,)).astype(float))
+        ubg.append(np.broadcast_to(hi, (n,)).astype(float))
+        blocks.append((kind, index, row, n))
+        row += n
+
+    for k, eq in enumerate(problem.equalities):
+        qa, qda, _ = trajectory(problem, x, np.array([eq.at]))
+        add("equality", k, eq.residual(qa, qda, targets), 0.0, 0.0)
+    n_eq = row
+    for k, term in enumerate(problem.inequalities):
+        rows = term.linear_rows()
+        if rows is not None:
+            add("linear", k, ca.mtimes(_sparse(rows.A), x), rows.lower, rows.upper)
+    n_smooth = row
+    n_comp = point.size1_out(0)
+    if n_comp and n_grid:
+        lower = np.concatenate([t.lower for t in problem.pointwise])
+        upper = np.concatenate([t.upper for t in problem.pointwise])
+        shrink = np.zeros((n_grid, n_comp)) if tightening is None else tightening
+        z_grid = ca.reshape(ca.mtimes(d_grid, x), nz, n_grid)
+        values, _ = point.map(n_grid)(z_grid)
+        # Column-major vec: sample after sample, each with all components.
+        add("pointwise", -1, values, (lower + shrink).ravel(), (upper - shrink).ravel())
+    g_all = ca.vertcat(*g)
+    lam_g = ca.MX.sym("lam_g", row)
+
+    # Exact first and second derivatives, block by block.
+    # Slicing g_all would make CasADi differentiate through the pointwise block too.
+    smooth = ca.vertcat(*g[:len(problem.equalities) + len(problem.linear)])
+    jac_blocks = [ca.jacobian(smooth, x)]
+    lag_smooth = ca.dot(lam_g[:n_eq], ca.vertcat(*g[:len(problem.equalities)])) if n_eq \
+        else ca.MX(0)
+    hess = ca.hessian(lag_smooth, x)[0]
+    hess_q = point_hess.map(n_quad)(z_quad, ca.MX.zeros(n_comp, n_quad), lam_f * weights.T)
+    hess = hess + _sandwich(lifts[n_grid:], hess_q, nz)
+    if n_comp and n_grid:
+        jac_k = point_jac.map(n_grid)(z_grid)
+        jac_blocks.append(ca.vertcat(*[
+            ca.mtimes(jac_k[:, k * nz:(k + 1) * nz], _sparse(lifts[k])) for k in range(n_grid)
+        ]))
+        lam_grid = ca.reshape(lam_g[n_smooth:], n_comp, n_grid)
+        hess_k = point_hess.map(n_grid)(z_grid, lam_grid, ca.MX.zeros(1, n_grid))
+        hess = hess + _sandwich(lifts[:n_grid], hess_k, nz)
+    jac_g = ca.Function("jac_g", [x, p], [g_all, ca.vertcat(*jac_blocks)])
+    hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(hess)])
+
+    dur = problem.task.duration
+    lbx = np.full(problem.n_x, -np.inf)
+    ubx = np.full(problem.n_x, np.inf)
+    lbx[0], ubx[0] = dur.min, dur.max
+    return Nlp(x, p, cost, g_all, jac_g, hess_lag, np.concatenate(lbg), np.concatenate(ubg),
+               lbx, ubx, samples, tuple(blocks))
+
+
+def _sparse(matrix: np.ndarray) -> ca.DM:
+    """A constant matrix with its structural zeros dropped, so products skip them."""
+    out = ca.DM(matrix)
+    return ca.sparsify(out)
+
+
+def _sandwich(lifts: list[np.ndarray], stacked: ca.MX, nz: int) -> ca.MX:
+    """``sum_k D_k' H_k D_k`` from ``stacked = [H_0, H_1, ...]`` (nz x nz*K)."""
+    d = _sparse(np.vstack(lifts))
+    blocks = ca.diagcat(*[stacked[:, k * nz:(k + 1) * nz] for k in range(len(lifts))])
+    return ca.mtimes(ca.mtimes(d.T, blocks), d)

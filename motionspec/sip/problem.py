@@ -1,0 +1,117 @@
+"""Task -> semi-infinite program: the robot, the dynamics, the basis and the built terms.
+
+A :class:`Problem` is the inspectable result of compiling a task; it does not solve anything.
+Its decision vector is ``X = [T, P]`` with ``P[j * n_free + i]`` the i-th free B-spline
+coefficient of planned joint ``j`` (rad).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from motionspec import registry
+from motionspec.constraints.base import BuildContext, Cost, Equality, Inequality, Targets
+from motionspec.dynamics import Dynamics
+from motionspec.errors import SpecError
+from motionspec.robot import RobotModel, load_robot_model
+from motionspec.spec.model import TaskSpec, TermSpec
+from motionspec.trajectory import BSplineBasis
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A compiled task: ``min cost(X) s.t. equalities(X) = 0, g(X, t) in bounds for all t``."""
+
+    task: TaskSpec
+    robot: RobotModel
+    ctx: BuildContext
+    costs: tuple[Cost, ...]
+    equalities: tuple[Equality, ...]
+    inequalities: tuple[Inequality, ...]
+
+    @property
+    def dynamics(self) -> Dynamics:
+        return self.ctx.dynamics
+
+    @property
+    def basis(self) -> BSplineBasis:
+        return self.ctx.basis
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.ctx.joints
+
+    @property
+    def n_x(self) -> int:
+        return self.ctx.n_x
+
+    @property
+    def pointwise(self) -> tuple[Inequality, ...]:
+        """Inequalities evaluated from the state at an instant (torque, ZMP, ...)."""
+        return tuple(t for t in self.inequalities if t.linear_rows() is None)
+
+    @property
+    def linear(self) -> tuple[Inequality, ...]:
+        """Inequalities made exact by linear rows on X (joint position, velocity, ...)."""
+        return tuple(t for t in self.inequalities if t.linear_rows() is not None)
+
+    def targets(self, overrides: dict[str, float] | None = None) -> Targets:
+        """The task's named targets, optionally changed (unknown names are errors)."""
+        values = dict(self.task.targets)
+        for name, value in (overrides or {}).items():
+            if name not in values:
+                valid = ", ".join(sorted(values)) or "none"
+                raise SpecError("--set", f"unknown target {name!r}", f"valid targets: {valid}")
+            values[name] = float(value)
+        names = tuple(sorted(values))
+        return Targets(names, np.array([values[n] for n in names], dtype=float))
+
+    def split(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """``X -> (T, p_free)`` with ``p_free`` of shape (n_joints, n_free)."""
+        x = np.asarray(x, dtype=float).ravel()
+        return float(x[0]), x[1:].reshape(len(self.joints), self.basis.n_free)
+
+    def join(self, duration: float, p_free: np.ndarray) -> np.ndarray:
+        """``(T, p_free) -> X``."""
+        return np.concatenate([[duration], np.asarray(p_free, dtype=float).ravel()])
+
+    def initial_guess(self) -> np.ndarray:
+        """A motion that holds the robot file's posture for the task's initial duration."""
+        posture = self.robot.neutral_posture()
+        p_free = np.repeat([[posture.get(j, 0.0)] for j in self.joints], self.basis.n_free, 1)
+        return self.join(self.task.duration.initial, p_free)
+
+
+def _build_term(spec: TermSpec, section: str, ctx: BuildContext, want: str):
+    reg = registry.costs() if want == "cost" else registry.constraints()
+    try:
+        cls = reg.get(spec.type)
+    except Exception as exc:  # the registry lists the valid names
+        raise SpecError(spec.origin, f"{section}: {exc}") from None
+    if cls.kind != want:
+        raise SpecError(spec.origin, f"{section}: {spec.type!r} is an {cls.kind}, not an {want}",
+                        f"move it to the {cls.kind} section")
+    return cls(spec, ctx)
+
+
+def compile_task(task: TaskSpec) -> Problem:
+    """Load the robot, re-root the dynamics at the support sole and build every term."""
+    robot = load_robot_model(task.robot)
+    foot = task.robot.feet[task.support]
+    model = robot.reduced(task.joints)
+    dynamics = Dynamics.build(model, foot.frame, task.joints)
+    basis = BSplineBasis.from_spec(task.basis)
+    ctx = BuildContext(task, robot, dynamics, basis, tuple(task.joints))
+    costs = tuple(_build_term(t, "cost", ctx, "cost") for t in task.costs)
+    equalities = tuple(_build_term(t, "equalities", ctx, "equality") for t in task.equalities)
+    inequalities = tuple(
+        _build_term(t, "inequalities", ctx, "inequality") for t in task.inequalities
+    )
+    for eq in equalities:
+        for entry in eq.target_entries():
+            if isinstance(entry, str) and entry not in task.targets:
+                raise SpecError(eq.spec.origin, f"unknown target {entry!r}",
+                                f"declare it under targets: ({', '.join(task.targets)})")
+    return Problem(task, robot, ctx, costs, equalities, inequalities)
