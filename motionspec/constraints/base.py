@@ -145,8 +145,11 @@ class Inequality(Term):
         """Values at one instant as a function of the state, or None if not pointwise."""
         return None
 
-    def linear_rows(self) -> LinearRows | None:
-        """Exact linear rows on X implying the bound for all t, or None."""
+    def linear_rows(self, shrink: float = 0.0) -> LinearRows | None:
+        """Exact linear rows on X implying the bound for all t, or None.
+
+        ``shrink`` pulls the bounds inwards by that fraction of their span.
+        """
         return None
 
 

@@ -7,13 +7,15 @@ import numpy as np
 from motionspec.constraints.base import Inequality, LinearRows
 
 
-def hull_rows(term: Inequality, deriv: int, scale_by_duration: bool) -> LinearRows:
+def hull_rows(term: Inequality, deriv: int, scale_by_duration: bool,
+              shrink: float = 0.0) -> LinearRows:
     """Rows bounding every Bernstein coefficient of ``d^deriv q / ds^deriv`` of each joint.
 
     The B-spline lies in the convex hull of its Bernstein coefficients on each piece, so
     bounding the coefficients bounds the curve for all s. For a time derivative of order k
     the bound is ``lower T^k <= c <= upper T^k``; only k <= 1 keeps that linear in X, so the
-    ``T`` column carries ``-bound`` and the row's own bound becomes 0.
+    ``T`` column carries ``-bound`` and the row's own bound becomes 0. ``shrink`` (a fraction
+    of each limit's span) pulls both bounds inwards.
     """
     ctx = term.ctx
     n_free = ctx.basis.n_free
@@ -25,7 +27,8 @@ def hull_rows(term: Inequality, deriv: int, scale_by_duration: bool) -> LinearRo
             for coef in matrix:
                 if not np.any(coef):
                     continue  # an identically zero coefficient (e.g. dq/ds at a clamped end)
-                for side, bound in ((-1.0, term.lower[c]), (1.0, term.upper[c])):
+                pad = shrink * (term.upper[c] - term.lower[c])
+                for side, bound in ((-1.0, term.lower[c] + pad), (1.0, term.upper[c] - pad)):
                     row = np.zeros(ctx.n_x)
                     row[1 + j * n_free: 1 + (j + 1) * n_free] = side * coef
                     if scale_by_duration:

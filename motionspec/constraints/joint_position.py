@@ -38,5 +38,5 @@ class JointPosition(Inequality):
         self.lower = np.array([b[0] for b in bounds], dtype=float)
         self.upper = np.array([b[1] for b in bounds], dtype=float)
 
-    def linear_rows(self) -> LinearRows:
-        return hull_rows(self, deriv=0, scale_by_duration=False)
+    def linear_rows(self, shrink: float = 0.0) -> LinearRows:
+        return hull_rows(self, deriv=0, scale_by_duration=False, shrink=shrink)

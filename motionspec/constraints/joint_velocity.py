@@ -38,5 +38,5 @@ class JointVelocity(Inequality):
         self.components = tuple(f"qd[{j}]" for j in self.joints)
         self.lower, self.upper = -vmax.astype(float), vmax.astype(float)
 
-    def linear_rows(self) -> LinearRows:
-        return hull_rows(self, deriv=1, scale_by_duration=True)
+    def linear_rows(self, shrink: float = 0.0) -> LinearRows:
+        return hull_rows(self, deriv=1, scale_by_duration=True, shrink=shrink)

@@ -587,7 +587,9 @@ class IntervalFunction:
             return [x]
         items = list(x)  # type: ignore[arg-type]
         if len(items) != self.n_in:
-            raise ValueError(f"{what}: expected {self.n_in} input arrays, got {len(items)}")
+            raise ValueError(
+                f"{what}: the function has {self.n_in} input(s), got {len(items)} arrays"
+            )
         return items
 
     @staticmethod

@@ -17,16 +17,21 @@ import casadi as ca
 import numpy as np
 
 from motionspec.constraints.base import State
+from motionspec.sip.kernels import Kernels
 from motionspec.sip.problem import Problem
 
 QUADRATURE_PER_SPAN = 4
+# IPOPT meets inequalities only to within its tolerances (and relaxes bounds by 1e-8), so the
+# NLP's bounds sit this fraction of each limit's span inside the real ones: the solution then
+# satisfies the real limits strictly.
+SAFETY = 1e-6
 
 
 @dataclass(frozen=True)
 class Nlp:
     """``min f(X, p) s.t. lbg <= g(X, p) <= ubg, lbx <= X <= ubx``; ``p`` holds the targets.
 
-    ``jac_g`` and ``hess_lag`` are the exact derivatives, assembled from the pointwise
+    ``grad_f``, ``jac_g`` and ``hess_lag`` are the exact derivatives, assembled from the pointwise
     function's own Jacobian and Hessian (see :func:`build_nlp`). ``blocks`` describes g:
     (kind, term index, first row, number of rows).
     """
@@ -35,6 +40,7 @@ class Nlp:
     p: ca.MX
     f: ca.MX
     g: ca.MX
+    grad_f: ca.Function
     jac_g: ca.Function
     hess_lag: ca.Function
     lbg: np.ndarray
@@ -92,19 +98,7 @@ def trajectory(problem: Problem, x: ca.MX, s: np.ndarray) -> tuple[ca.MX, ca.MX,
     return q, qd, qdd
 
 
-def _pointwise_derivatives(point: ca.Function) -> tuple[ca.Function, ca.Function]:
-    """Per-instant Jacobian of the values and Hessian of ``lam . values + mu * cost``."""
-    z = point.mx_in(0)
-    zs = ca.SX.sym("z", z.numel())
-    values, cost = point(zs)
-    lam = ca.SX.sym("lam", values.numel())
-    mu = ca.SX.sym("mu")
-    jac = ca.Function("pointwise_jac", [zs], [ca.cse(ca.jacobian(values, zs))])
-    hess = ca.hessian(ca.dot(lam, values) + mu * cost, zs)[0]
-    return jac, ca.Function("pointwise_hess", [zs, lam, mu], [ca.cse(hess)])
-
-
-def build_nlp(problem: Problem, samples: np.ndarray,
+def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
               tightening: np.ndarray | None = None) -> Nlp:
     """The grid NLP: pointwise inequalities at ``samples`` (normalised instants).
 
@@ -123,8 +117,7 @@ def build_nlp(problem: Problem, samples: np.ndarray,
     p = ca.MX.sym("p", len(targets.names))
     targets.symbol = p
     lam_f = ca.MX.sym("lam_f")
-    point = pointwise_function(problem)
-    point_jac, point_hess = _pointwise_derivatives(point)
+    point, point_jac, point_hess = kernels.value, kernels.jac, kernels.hess
 
     nodes, weights = problem.basis.quadrature(QUADRATURE_PER_SPAN)
     n_grid, n_quad = len(samples), len(nodes)
@@ -153,7 +146,7 @@ def build_nlp(problem: Problem, samples: np.ndarray,
         add("equality", k, eq.residual(qa, qda, targets), 0.0, 0.0)
     n_eq = row
     for k, term in enumerate(problem.inequalities):
-        rows = term.linear_rows()
+        rows = term.linear_rows(SAFETY)
         if rows is not None:
             add("linear", k, ca.mtimes(_sparse(rows.A), x), rows.lower, rows.upper)
     n_smooth = row
@@ -161,10 +154,11 @@ def build_nlp(problem: Problem, samples: np.ndarray,
     if n_comp and n_grid:
         lower = np.concatenate([t.lower for t in problem.pointwise])
         upper = np.concatenate([t.upper for t in problem.pointwise])
-        shrink = np.zeros((n_grid, n_comp)) if tightening is None else tightening
+        shrink = SAFETY * (upper - lower) + (0.0 if tightening is None else tightening)
         z_grid = ca.reshape(ca.mtimes(d_grid, x), nz, n_grid)
         values, _ = point.map(n_grid)(z_grid)
         # Column-major vec: sample after sample, each with all components.
+        shrink = np.broadcast_to(shrink, (n_grid, n_comp))
         add("pointwise", -1, values, (lower + shrink).ravel(), (upper - shrink).ravel())
     g_all = ca.vertcat(*g)
     lam_g = ca.MX.sym("lam_g", row)
@@ -186,6 +180,9 @@ def build_nlp(problem: Problem, samples: np.ndarray,
         lam_grid = ca.reshape(lam_g[n_smooth:], n_comp, n_grid)
         hess_k = point_hess.map(n_grid)(z_grid, lam_grid, ca.MX.zeros(1, n_grid))
         hess = hess + _sandwich(lifts[:n_grid], hess_k, nz)
+    grad_q = kernels.grad.map(n_quad)(z_quad)
+    grad = ca.mtimes(d_quad.T, ca.vec(ca.mtimes(grad_q, ca.diag(ca.DM(weights)))))
+    grad_f = ca.Function("grad_f", [x, p], [cost, grad])
     jac_g = ca.Function("jac_g", [x, p], [g_all, ca.vertcat(*jac_blocks)])
     hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(hess)])
 
@@ -193,7 +190,7 @@ def build_nlp(problem: Problem, samples: np.ndarray,
     lbx = np.full(problem.n_x, -np.inf)
     ubx = np.full(problem.n_x, np.inf)
     lbx[0], ubx[0] = dur.min, dur.max
-    return Nlp(x, p, cost, g_all, jac_g, hess_lag, np.concatenate(lbg), np.concatenate(ubg),
+    return Nlp(x, p, cost, g_all, grad_f, jac_g, hess_lag, np.concatenate(lbg), np.concatenate(ubg),
                lbx, ubx, samples, tuple(blocks))
 
 

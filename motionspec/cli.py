@@ -1,0 +1,205 @@
+"""The ``motionspec`` command line: parse, call the API, print.
+
+Every expected failure is a :class:`MotionspecError`: it is printed as one line on stderr and
+the process exits with the error's code (2 for bad input, 1 for a failed solve).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from motionspec.errors import MotionspecError, SpecError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_show_locals=False,
+    help="Plan humanoid motions certified safe over continuous time, and re-plan them fast.",
+)
+
+_err = Console(stderr=True, highlight=False)
+_out = Console(highlight=False)
+
+
+def _fail(exc: MotionspecError) -> None:
+    _err.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
+    raise typer.Exit(exc.exit_code)
+
+
+@contextmanager
+def _errors():
+    try:
+        yield
+    except MotionspecError as exc:
+        _fail(exc)
+
+
+@contextmanager
+def _progress(quiet: bool):
+    """A spinner on stderr while long work runs; yields a ``say(message)`` callable."""
+    if quiet or not _err.is_terminal:
+        def say(msg: str) -> None:
+            if not quiet:
+                _err.print(f"[dim]{msg}...[/]")
+        yield say
+        return
+    with _err.status("starting") as status:
+        yield lambda msg: status.update(f"{msg}...")
+
+
+def _output_path(path: Path, flag: str = "-o") -> Path:
+    if path.exists() and path.is_dir():
+        raise SpecError(str(path), f"{flag} names a directory", "give a file name")
+    return path
+
+
+def _margin_table(title: str, margins: dict[str, Any], units: dict[str, str]) -> Table:
+    table = Table(title=title, title_justify="left")
+    for col in ("family", "worst margin", "where", "s", "violations"):
+        table.add_column(col, justify="right" if col != "family" else "left")
+    for family, m in margins.items():
+        if family == "samples":
+            continue
+        table.add_row(family, f"{m['worst_margin']:+.4g} {units.get(family, '')}",
+                      m["component"], f"{m['s']:.4f}", str(m["violations"]))
+    return table
+
+
+UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m"}
+
+
+@app.command()
+def validate(task: Annotated[Path, typer.Argument(help="task YAML file")]) -> None:
+    """Check a task file: schema, units, names against the robot and its URDF."""
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
+    with _errors():
+        spec = load_task(task)
+        problem = compile_task(spec)
+    n_pointwise = sum(len(t.components) for t in problem.pointwise)
+    _out.print(
+        f"{task}: ok — robot {spec.robot.name}, support {spec.support} "
+        f"({problem.ctx.support_foot.frame}), {len(spec.joints)} planned joints, "
+        f"{problem.n_x} parameters, {len(problem.equalities)} equalities, "
+        f"{len(problem.inequalities)} inequalities ({n_pointwise} pointwise components)"
+    )
+
+
+@app.command()
+def plan(
+    task: Annotated[Path, typer.Argument(help="task YAML file")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="result JSON to write")] = Path(
+        "plan.json"),
+    points: Annotated[int | None, typer.Option(help="grid points (default: the task's)",
+                                               min=2, max=100000)] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress, no table")] = False,
+) -> None:
+    """Plan the task's optimal motion and write it as a result file."""
+    from motionspec.plan import plan as run_plan
+    from motionspec.result import plan_document, write_json
+    from motionspec.spec import load_task
+
+    with _errors():
+        out = _output_path(output)
+        spec = load_task(task)
+        with _progress(quiet) as say:
+            result = run_plan(spec, progress=say, points=points)
+        doc = plan_document(result, out)
+        write_json(doc, out)
+    if quiet:
+        return
+    st = result.stats
+    _out.print(
+        f"[bold]{spec.name}[/]: {st.status} ({st.ipopt_status}) in {st.iterations} iterations; "
+        f"cost {result.cost:.6g}, T = {result.duration:.4f} s"
+    )
+    t = result.times
+    _out.print(f"times: compile {t['compile']:.2f} s, build {t['build']:.2f} s "
+               f"({'compiled C' if doc['solver']['compiled'] else 'interpreted'}), "
+               f"solve {t['solve']:.2f} s")
+    worst_eq = max((abs(r) for e in result.residuals for r in e["residual"]), default=0.0)
+    _out.print(f"equalities: worst residual {worst_eq:.2e}")
+    _out.print(_margin_table(f"margins on the {len(result.samples)}-point grid",
+                             doc["margins"]["grid"], UNITS))
+    _out.print(_margin_table(f"margins on {doc['margins']['dense']['samples']} dense samples "
+                             "(between grid points: not guaranteed by a grid plan)",
+                             doc["margins"]["dense"], UNITS))
+    _out.print(f"certified: {doc['certified']}; wrote {out}")
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@app.command()
+def export(
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="CSV to write")] = Path(
+        "traj.csv"),
+    rate: Annotated[float, typer.Option(help="samples per second (Hz)", min=1.0,
+                                        max=100000.0)] = 1000.0,
+) -> None:
+    """Write t, q, qd, qdd and torque per planned joint at a fixed rate, for a controller."""
+    from motionspec.motion import Motion
+
+    with _errors():
+        out = _output_path(output)
+        motion = Motion.from_file(result)
+        n = int(np.floor(motion.duration * rate + 1e-9)) + 1
+        t = np.arange(n) / rate
+        s = t / motion.duration
+        q, qd, qdd = motion.state(s)
+        tau, _, _ = motion.dynamics_at(s)
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        header = ["t"]
+        for kind in ("q", "qd", "qdd", "tau"):
+            header += [f"{kind}[{j}]" for j in motion.joints]
+        writer.writerow(header)
+        table = np.vstack([t[None, :], q, qd, qdd, tau]).T
+        writer.writerows([[f"{v:.9g}" for v in row] for row in table])
+        _atomic_text(out, buf.getvalue())
+    _out.print(f"wrote {out}: {n} rows at {rate:g} Hz, {len(motion.joints)} joints "
+               "(rad, rad/s, rad/s^2, N m)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point for ``python -m motionspec``; returns the exit code."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except typer.Exit as exc:
+        return exc.exit_code
+    except SystemExit as exc:  # click's own usage errors
+        return int(exc.code or 0)
+    except Exception as exc:
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            return exc.exit_code
+        raise
+    return 0
+
+if __name__ == "__main__":
+    sys.exit(main())

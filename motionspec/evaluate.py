@@ -1,0 +1,89 @@
+"""Numeric evaluation of a motion: every inequality at given instants, margins per family.
+
+A margin is ``min(upper - value, value - lower)`` (in the constraint's unit): positive means
+satisfied with that much room, negative is a violation of that size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from motionspec.sip.nlp import lift_matrix, pointwise_function
+from motionspec.sip.problem import Problem
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Worst margin per constraint family over a set of instants, and where it occurs."""
+
+    worst: dict[str, float]
+    where: dict[str, tuple[str, float]]  # family -> (component, s)
+    violations: dict[str, int]  # family -> number of (instant, component) pairs violated
+    samples: int
+
+    def as_dict(self) -> dict:
+        return {
+            family: {"worst_margin": self.worst[family], "component": self.where[family][0],
+                     "s": self.where[family][1], "violations": self.violations[family]}
+            for family in self.worst
+        } | {"samples": self.samples}
+
+
+def state_values(problem: Problem, x: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
+    """Per inequality term label, values (len(s) x components) at normalised instants."""
+    s = np.asarray(s, dtype=float)
+    duration, p_free = problem.split(x)
+    q, qd, _ = problem.basis.evaluate(p_free, duration, s)
+    out: dict[str, np.ndarray] = {}
+    point = pointwise_function(problem)
+    z = np.column_stack([lift_matrix(problem, si) @ x for si in s]) if len(s) else None
+    pointwise = np.asarray(point.map(len(s))(z)[0]).T if z is not None else None
+    offset = 0
+    for term in problem.inequalities:
+        n = len(term.components)
+        if term.family == "position" and term.linear_rows() is not None:
+            idx = [problem.joints.index(j) for j in term.joints]
+            out[term.label] = q[idx].T
+        elif term.family == "velocity" and term.linear_rows() is not None:
+            idx = [problem.joints.index(j) for j in term.joints]
+            out[term.label] = qd[idx].T
+        else:
+            out[term.label] = pointwise[:, offset:offset + n]
+            offset += n
+    return out
+
+
+def margins(problem: Problem, x: np.ndarray, s: np.ndarray) -> Margins:
+    """Worst margin of each family over the instants ``s``."""
+    values = state_values(problem, x, s)
+    worst: dict[str, float] = {}
+    where: dict[str, tuple[str, float]] = {}
+    count: dict[str, int] = {}
+    for term in problem.inequalities:
+        v = values[term.label]
+        m = np.minimum(term.upper - v, v - term.lower)
+        i, c = np.unravel_index(int(np.argmin(m)), m.shape)
+        fam = term.family
+        if fam not in worst or m[i, c] < worst[fam]:
+            worst[fam] = float(m[i, c])
+            where[fam] = (term.components[c], float(s[i]))
+        count[fam] = count.get(fam, 0) + int(np.sum(m < 0))
+    return Margins(worst, where, count, len(s))
+
+
+def equality_residuals(problem: Problem, x: np.ndarray,
+                       targets: dict[str, float] | None = None) -> list[dict]:
+    """Residual of every equality component at the solution (m, m/s, ...)."""
+    tg = problem.targets(targets)
+    tg.symbol = ca.DM(tg.values)
+    out = []
+    duration, p_free = problem.split(x)
+    for eq in problem.equalities:
+        q, qd, _ = problem.basis.evaluate(p_free, duration, np.array([eq.at]))
+        res = np.asarray(ca.DM(eq.residual(q, qd, tg))).ravel()
+        out.append({"name": eq.label, "at": eq.at, "components": list(eq.components),
+                    "residual": res.tolist()})
+    return out

@@ -1,0 +1,84 @@
+"""A motion rebuilt from a result file alone: URDF, locked posture, support frame, B-spline.
+
+Used by ``export`` and ``verify``: nothing here reads the task file or motionspec's own
+basis code, so a result can be re-checked independently of how it was planned. The
+trajectory is evaluated with scipy's B-splines from the stored knots and control points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import BSpline
+
+from motionspec.dynamics import Dynamics
+from motionspec.errors import RobotError, SpecError
+from motionspec.result import read_json, urdf_of
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Joint trajectories and the dynamics of the robot on its support sole."""
+
+    doc: dict[str, Any]
+    joints: tuple[str, ...]
+    duration: float
+    splines: tuple[BSpline, ...]
+    dynamics: Dynamics
+
+    @staticmethod
+    def from_file(path: str | Path) -> Motion:
+        """Read, validate and rebuild the motion of a result file."""
+        doc = read_json(path)
+        return Motion.from_document(doc, path)
+
+    @staticmethod
+    def from_document(doc: dict[str, Any], path: str | Path) -> Motion:
+        robot, traj = doc["robot"], doc["trajectory"]
+        urdf = urdf_of(doc, path)
+        if not urdf.is_file():
+            raise SpecError(f"{path}", f"robot.urdf: {urdf} not found",
+                            "keep the URDF next to the result or fix the path")
+        model = pin.buildModelFromUrdf(str(urdf))
+        joints = tuple(traj["joints"])
+        q_ref = pin.neutral(model)
+        for name, value in robot["locked"].items():
+            if not model.existJointName(name):
+                raise RobotError(f"{path}", f"robot.locked: {name!r} is not a URDF joint",
+                                 "regenerate the result")
+            q_ref[model.joints[model.getJointId(name)].idx_q] = value
+        missing = [j for j in joints if not model.existJointName(j)]
+        if missing:
+            raise RobotError(f"{path}", f"trajectory.joints: {missing[0]!r} is not a URDF joint",
+                             "regenerate the result")
+        lock = [model.getJointId(n) for n in model.names[1:] if n not in joints]
+        reduced = pin.buildReducedModel(model, lock, q_ref)
+        dynamics = Dynamics.build(reduced, robot["support_frame"], joints)
+        knots = np.asarray(traj["knots"], dtype=float)
+        degree = int(traj["degree"])
+        ctrl = np.asarray(traj["control_points"], dtype=float)
+        if ctrl.shape != (len(joints), len(knots) - degree - 1):
+            raise SpecError(f"{path}", "trajectory.control_points: shape does not match "
+                            "joints x (len(knots) - degree - 1)", "regenerate the result")
+        splines = tuple(BSpline(knots, row, degree) for row in ctrl)
+        return Motion(doc, joints, float(traj["duration"]), splines, dynamics)
+
+    def state(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, qd, qdd)`` (rad, rad/s, rad/s^2), each (n_joints, len(s)), at s = t / T."""
+        s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+        T = self.duration
+        q = np.array([b(s) for b in self.splines])
+        qd = np.array([b.derivative(1)(s) for b in self.splines]) / T
+        qdd = np.array([b.derivative(2)(s) for b in self.splines]) / T**2
+        return q, qd, qdd
+
+    def dynamics_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Torques (n, len(s)), ground wrenches (6, len(s)) and ZMPs (2, len(s))."""
+        q, qd, qdd = self.state(s)
+        fun = self.dynamics.inverse.map(q.shape[1])
+        tau, wrench, zmp = fun(q, qd, qdd)
+        return np.asarray(tau), np.asarray(wrench), np.asarray(zmp)

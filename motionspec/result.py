@@ -1,0 +1,195 @@
+"""Result files: JSON documents that hold everything needed to re-check a motion.
+
+Contract fields (read by other tools; names fixed):
+
+- ``robot: {urdf, support_frame, locked: {joint: rad}}``: ``urdf`` is relative to the result
+  file's folder when it can be, else absolute.
+- ``trajectory: {joints, degree, knots, control_points, duration}``: a clamped B-spline on
+  normalised time s = t / T; ``control_points[j]`` (rad) after the boundary conditions.
+- ``limits: {position, velocity, torque: {joint: [lo, hi]}, zmp: {x, y, frame, rpy}}``.
+
+Files are validated against ``schemas/result.schema.json`` when written and when read, and
+are written atomically (temporary file in the same folder, then rename).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+
+from motionspec import __version__
+from motionspec.errors import Origin, SpecError
+from motionspec.spec.schemas import load_schema
+from motionspec.spec.yaml_io import decode_utf8, read_regular_file
+
+FORMAT = "motionspec.result/1"
+
+
+def _finite(obj: Any) -> Any:
+    """JSON has no NaN or inf: refuse them rather than write an unreadable file."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        raise ValueError("result holds a non-finite number")
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return _finite(obj.item())
+    return obj
+
+
+def _relative(path: Path, folder: Path) -> str:
+    try:
+        return os.path.relpath(path.resolve(), folder.resolve())
+    except ValueError:  # another drive on Windows
+        return str(path.resolve())
+
+
+def limits_of(problem) -> dict[str, Any]:
+    """The ``limits`` contract block from the task's inequality terms."""
+    out: dict[str, Any] = {"position": {}, "velocity": {}, "torque": {}}
+    foot = problem.ctx.support_foot
+    zmp: dict[str, Any] = {"x": list(foot.x), "y": list(foot.y), "frame": foot.frame,
+                           "rpy": [0.0, 0.0, 0.0]}
+    for term in problem.inequalities:
+        if term.family in out:
+            for c, joint in enumerate(term.joints):
+                out[term.family][joint] = [float(term.lower[c]), float(term.upper[c])]
+        elif term.family == "zmp":
+            for c, axis in enumerate(term.axes):
+                zmp[axis] = [float(term.lower[c]), float(term.upper[c])]
+    out["zmp"] = zmp
+    return out
+
+
+def plan_document(result, out_path: Path) -> dict[str, Any]:
+    """The JSON document of a :class:`motionspec.plan.PlanResult`."""
+    problem = result.problem
+    task = problem.task
+    folder = out_path.parent
+    basis = problem.basis
+    _, p_free = problem.split(result.x)
+    planned = set(problem.joints)
+    posture = problem.robot.neutral_posture()
+    locked = {j: float(posture.get(j, 0.0)) for j in problem.robot.joint_names
+              if j not in planned}
+    stats = result.stats
+    doc = {
+        "format": FORMAT,
+        "kind": "plan",
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "motionspec_version": __version__,
+        "robot": {
+            "name": task.robot.name,
+            "urdf": _relative(problem.robot.urdf_path, folder),
+            "support_frame": problem.ctx.support_foot.frame,
+            "locked": locked,
+        },
+        "trajectory": {
+            "joints": list(problem.joints),
+            "degree": basis.degree,
+            "knots": basis.knots.tolist(),
+            "control_points": basis.to_control_points(p_free).tolist(),
+            "duration": result.duration,
+        },
+        "limits": limits_of(problem),
+        "task": {
+            "name": task.name,
+            "file": _relative(task.file, folder),
+            "sha256": task.sha256,
+            "targets": dict(task.targets),
+            "spec": task.raw,
+        },
+        "decision": {
+            "x": result.x.tolist(),
+            "layout": "[T, P] with P[j * n_free + i] the i-th free coefficient of joint j",
+            "n_free": basis.n_free,
+            "start_zero": list(basis.start_zero),
+            "end_zero": list(basis.end_zero),
+        },
+        "solver": {
+            "name": "ipopt",
+            "status": stats.status,
+            "ipopt_status": stats.ipopt_status,
+            "iterations": stats.iterations,
+            "cost": result.cost,
+            "compiled": bool(result.kernels and result.kernels.compiled),
+            "times": {k: round(v, 4) for k, v in result.times.items()},
+        },
+        "backend": {"name": task.backend.name, "samples": result.samples.tolist()},
+        "margins": {"grid": result.grid_margins.as_dict(),
+                    "dense": result.dense_margins.as_dict()},
+        "equalities": result.residuals,
+        "certified": result.certified,
+    }
+    if result.certificate is not None:
+        doc["certificate"] = result.certificate
+    return doc
+
+
+def validate_document(doc: dict[str, Any], where: str) -> None:
+    """Check a document against the result schema; a SpecError names the bad field."""
+    schema = load_schema("result")
+    error = jsonschema.exceptions.best_match(
+        jsonschema.Draft202012Validator(schema).iter_errors(doc))
+    if error is not None:
+        path = ".".join(str(p) for p in error.absolute_path) or "(top level)"
+        raise SpecError(Origin(where, None, path), error.message,
+                        "regenerate the file with motionspec")
+
+
+def write_json(doc: dict[str, Any], path: Path) -> None:
+    """Validate, then write atomically: readers never see half a file."""
+    doc = _finite(doc)
+    validate_document(doc, str(path))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(doc, fh, indent=1)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    if len(set(keys)) != len(keys):
+        dup = next(k for k in keys if keys.count(k) > 1)
+        raise ValueError(f"duplicate key {dup!r}")
+    return dict(pairs)
+
+
+def read_json(path: str | Path) -> dict[str, Any]:
+    """Read and validate a result file (type and size checked before opening)."""
+    raw = read_regular_file(path, what="result file", max_bytes=64 << 20)
+    try:
+        data = json.loads(decode_utf8(raw, str(path), "result file"),
+                          object_pairs_hook=_no_duplicates,
+                          parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+    except (ValueError, RecursionError) as exc:
+        raise SpecError(str(path), f"not a valid result file: {exc}",
+                        "pass a JSON file written by motionspec") from None
+    if not isinstance(data, dict):
+        raise SpecError(str(path), "a result file holds a JSON object", "pass a result file")
+    validate_document(data, str(path))
+    return data
+
+
+def urdf_of(doc: dict[str, Any], path: str | Path) -> Path:
+    """The URDF a result names, resolved against the result file's folder."""
+    urdf = Path(doc["robot"]["urdf"])
+    return urdf if urdf.is_absolute() else (Path(path).resolve().parent / urdf)

@@ -1,0 +1,38 @@
+# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009).
+#
+# The robot stands on its right foot (the fixed reference body) and kicks with the left one.
+# Positions and velocities are in the z-up right sole frame R_SOLE: x forward, y left,
+# z up, origin at the sole centre. The left sole starts and ends 11 cm to the left of the
+# right one, on the ground, and meets the ball half-way through the motion, 1 cm ahead and
+# 3 cm high, moving forward at 0.6 m/s. `motionspec replan --set ball.x=...` moves the ball.
+name: hoap3_kick
+robot: ../robots/hoap3/hoap3.yaml
+support: right
+joints: [legs]                      # 12 leg joints; arms, head and waist stay at the rest posture
+basis:                              # 5 B-spline coefficients per joint: 61 parameters with T
+  degree: 5
+  coefficients: 5
+  start: [velocity, acceleration]
+  end: [velocity, acceleration]
+duration: {initial: 1.0 s, min: 0.3 s, max: 3.0 s}
+targets:
+  ball.x: 1 cm                      # contact point along x
+  ball.height: 3 cm                 # contact height above the ground
+cost:
+  - {type: torque_squared, weight: 1.0}
+equalities:
+  - {name: kick_start, type: frame_position, frame: L_SOLE, at: 0.0,
+     value: {x: 0.0, y: 11 cm, z: 0.0}}
+  - {name: ball_contact, type: frame_position, frame: L_SOLE, at: 0.5,
+     value: {x: ball.x, z: ball.height}}
+  - {name: kick_speed, type: frame_velocity, frame: L_SOLE, at: 0.5,
+     value: {x: 0.6 m/s, y: 0.0, z: 0.0}}
+  - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
+     value: {x: 0.0, y: 11 cm, z: 0.0}}
+inequalities:
+  - {type: joint_position}          # limits from the robot file / URDF
+  - {type: joint_velocity}
+  - {type: joint_torque}
+  - {type: zmp}                     # inside the right sole rectangle
+backend: {name: grid, points: 50}
+solver: {max_iter: 500, tol: 1.0e-8}
