@@ -12,6 +12,7 @@ import os
 import sys
 import tempfile
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -105,9 +106,17 @@ def plan(
         "plan.json"),
     points: Annotated[int | None, typer.Option(help="grid points (default: the task's)",
                                                min=2, max=100000)] = None,
+    backend: Annotated[str | None, typer.Option(
+        help="evaluation backend: grid, interval or taylor (default: the task's)")] = None,
+    certify: Annotated[bool, typer.Option(
+        "--certify", help="certify with the taylor backend (same as --backend taylor)")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress, no table")] = False,
 ) -> None:
-    """Plan the task's optimal motion and write it as a result file."""
+    """Plan the task's optimal motion and write it as a result file.
+
+    With a verified backend (interval, taylor) the grid solution is certified over the whole
+    time range and re-solved where needed; the result says certified: true|false.
+    """
     from motionspec.plan import plan as run_plan
     from motionspec.result import plan_document, write_json
     from motionspec.spec import load_task
@@ -115,6 +124,8 @@ def plan(
     with _errors():
         out = _output_path(output)
         spec = load_task(task)
+        if certify or backend:
+            spec = replace(spec, backend=replace(spec.backend, name=backend or "taylor"))
         with _progress(quiet) as say:
             result = run_plan(spec, progress=say, points=points)
         doc = plan_document(result, out)
@@ -137,6 +148,12 @@ def plan(
     _out.print(_margin_table(f"margins on {doc['margins']['dense']['samples']} dense samples "
                              "(between grid points: not guaranteed by a grid plan)",
                              doc["margins"]["dense"], UNITS))
+    cert = doc.get("certificate")
+    if cert:
+        fams = ", ".join(f"{f} {v:+.3g}" for f, v in cert["families"].items())
+        _out.print(f"certificate ({cert['backend']}, {cert['intervals']} intervals, "
+                   f"{cert['rounds']} round(s), {cert['seconds']:.2f} s): largest upper bound "
+                   f"of value - limit per family: {fams}")
     _out.print(f"certified: {doc['certified']}; wrote {out}")
 
 

@@ -8,7 +8,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from motionspec.errors import SolveError
+from motionspec import registry
+from motionspec.backends.base import Backend
+from motionspec.certify import Certificate, certify
+from motionspec.errors import SolveError, SpecError
 from motionspec.evaluate import Margins, equality_residuals, margins
 from motionspec.sip.ipopt import SUCCESS, IpoptSolver, SolveStats
 from motionspec.sip.kernels import Kernels, build_kernels
@@ -17,6 +20,8 @@ from motionspec.sip.problem import Problem, compile_task
 from motionspec.spec.model import TaskSpec
 
 DENSE_SAMPLES = 2001
+MAX_ROUNDS = 4
+TIGHTEN_SLACK = 0.5  # tighten by 1.5x the excess: the next enclosure moves with the values
 
 Progress = Callable[[str], None]
 
@@ -51,8 +56,15 @@ def grid_samples(n: int) -> np.ndarray:
     return np.linspace(0.0, 1.0, n)
 
 
-def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = None) -> PlanResult:
+def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = None,
+         verify: type[Backend] | None = None) -> PlanResult:
     """Plan the task's motion on a grid of ``points`` instants (default: the task's).
+
+    With a verified backend (the task's ``backend.name``, or ``verify``), the grid solution
+    is then certified (hybrid planning): intervals whose enclosure crosses a limit are
+    bisected; a true violation adds its instant to the grid, an over-estimate tightens that
+    constraint at the interval's midpoint by the measured excess; the NLP is re-solved
+    warm-started, until certified or ``MAX_ROUNDS`` re-solves are spent.
 
     Raises :class:`SolveError` when IPOPT does not converge.
     """
@@ -76,16 +88,70 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     say("solving with IPOPT")
     x, cost, stats = solver.solve(problem.initial_guess(), problem.targets().values)
     times["solve"] = stats.solve_time
-    if stats.status not in SUCCESS:
-        raise SolveError(
-            f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
-            "iterations; check that the equality targets are reachable within the limits, "
-            "or raise solver.max_iter"
-        )
+    _check(stats, task)
+
+    certificate = None
+    backend_cls = _backend_class(task) if verify is None else verify
+    if backend_cls.verified:
+        backend = backend_cls(problem, task.backend.options)
+        tightening = np.zeros((len(samples), backend.n_components))
+        for round_ in range(MAX_ROUNDS + 1):
+            say(f"certifying with the {backend.name} backend (round {round_ + 1})")
+            start = time.perf_counter()
+            cert = certify(problem, x, x, backend, intervals=task.backend.intervals)
+            times["certify"] = times.get("certify", 0.0) + time.perf_counter() - start
+            if cert.certified or round_ == MAX_ROUNDS:
+                break
+            samples, tightening = _refine(samples, tightening, cert)
+            say(f"re-solving on {len(samples)} grid points")
+            nlp = build_nlp(problem, samples, kernels, tightening)
+            solver = IpoptSolver.build(nlp, task.solver)
+            x, cost, stats = solver.solve(x, problem.targets().values)
+            times["solve"] += stats.solve_time
+            _check(stats, task)
+        certificate = cert.as_dict() | {"rounds": round_ + 1}
+
     say("checking the motion")
     return PlanResult(
         problem=problem, x=x, cost=cost, stats=stats, samples=samples,
         grid_margins=margins(problem, x, samples),
         dense_margins=margins(problem, x, np.linspace(0.0, 1.0, DENSE_SAMPLES)),
         residuals=equality_residuals(problem, x), kernels=kernels, times=times,
+        certificate=certificate,
     )
+
+
+def _backend_class(task: TaskSpec) -> type[Backend]:
+    backends = registry.backends()
+    if task.backend.name not in backends:
+        raise SpecError(f"{task.file}", f"backend.name: unknown backend {task.backend.name!r}",
+                        f"use one of {', '.join(backends.names())}")
+    return backends.get(task.backend.name)
+
+
+def _check(stats: SolveStats, task: TaskSpec) -> None:
+    if stats.status not in SUCCESS:
+        raise SolveError(
+            f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
+            "iterations; check that the equality targets are reachable within the limits, "
+            "or raise solver.max_iter"
+        )
+
+
+def _refine(samples: np.ndarray, tightening: np.ndarray,
+            cert: Certificate) -> tuple[np.ndarray, np.ndarray]:
+    """The grid for the next round: instants of true violations, and interval midpoints
+    where the enclosure over-estimates, with that constraint tightened by the excess."""
+    new_s, new_t = [], []
+    n = tightening.shape[1]
+    for s, _c, _v in cert.violations:
+        new_s.append(s)
+        new_t.append(np.zeros(n))
+    for a, b, c, excess in cert.overestimated:
+        row = np.zeros(n)
+        row[c] = excess * (1.0 + TIGHTEN_SLACK)
+        new_s.append(0.5 * (a + b))
+        new_t.append(row)
+    if not new_s:
+        return samples, tightening
+    return (np.concatenate([samples, new_s]), np.vstack([tightening, new_t]))

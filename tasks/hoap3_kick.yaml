@@ -34,5 +34,5 @@ inequalities:
   - {type: joint_velocity}
   - {type: joint_torque}
   - {type: zmp}                     # inside the right sole rectangle
-backend: {name: grid, points: 50}
+backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}

@@ -1,0 +1,110 @@
+"""The backend interface: bounds of every pointwise inequality over time intervals.
+
+Given a box of the decision vector ``[x_lo, x_hi]`` (equal for a point) and time intervals
+``[s_lo, s_hi]`` (each inside one knot span), a backend returns lower and upper bounds of
+each pointwise inequality value (torque, ZMP, ...) per interval. ``verified`` says whether
+the bounds are rigorous enclosures (interval, taylor) or mere samples (grid).
+
+Backends are plugins registered under the ``motionspec.backends`` entry point group;
+each is a class constructed from a compiled :class:`~motionspec.sip.problem.Problem`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import ClassVar
+
+import numpy as np
+
+from motionspec.backends.spans import SpanFunctions, local_time, span_coefficients, span_of
+from motionspec.sip.problem import Problem
+
+
+@dataclass(frozen=True)
+class Enclosure:
+    """Per interval (rows) and component (columns): bounds of the pointwise values."""
+
+    intervals: np.ndarray  # (K, 2) normalised time
+    lower: np.ndarray  # (K, n_comp)
+    upper: np.ndarray  # (K, n_comp)
+    verified: bool
+
+
+def outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One ulp outward: covers the rounding of one float operation (round to nearest)."""
+    return np.nextafter(lo, -np.inf), np.nextafter(hi, np.inf)
+
+
+class Backend:
+    """Base of the evaluation backends; subclasses implement :meth:`_enclose_span`."""
+
+    name: ClassVar[str]
+    verified: ClassVar[bool]
+
+    def __init__(self, problem: Problem, options: dict | None = None) -> None:
+        self.problem = problem
+        self.options = dict(options or {})
+
+    @cached_property
+    def functions(self) -> SpanFunctions:
+        return SpanFunctions(self.problem)
+
+    def bound(self, span: int, boxes: int = 1) -> _Bound:
+        """The functions of ``span``, for ``boxes`` boxes per call."""
+        poly = span_coefficients(self.problem, span)
+        return _Bound(self.functions, np.broadcast_to(poly, (boxes, len(poly))))
+
+    @property
+    def n_components(self) -> int:
+        return sum(len(t.components) for t in self.problem.pointwise)
+
+    def enclose(self, x_lo: np.ndarray, x_hi: np.ndarray, intervals: np.ndarray) -> Enclosure:
+        """Bounds of the pointwise values over each interval, for every X in the box."""
+        intervals = np.asarray(intervals, dtype=float).reshape(-1, 2)
+        lower = np.empty((len(intervals), self.n_components))
+        upper = np.empty_like(lower)
+        owner = np.array([span_of(self.problem, a, b) for a, b in intervals], dtype=int)
+        for j in np.unique(owner):
+            rows = np.flatnonzero(owner == j)
+            u_lo, u_hi = local_time(self.problem, j, intervals[rows, 0], intervals[rows, 1])
+            lo, hi = self._enclose_span(self.bound(j, len(rows)), u_lo, u_hi,
+                                        np.asarray(x_lo), np.asarray(x_hi))
+            lower[rows], upper[rows] = lo, hi
+        return Enclosure(intervals, lower, upper, self.verified)
+
+    def _enclose_span(self, fun: SpanFunctions, u_lo: np.ndarray, u_hi: np.ndarray,
+                      x_lo: np.ndarray, x_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+class _Bound:
+    """The span functions with one span's polynomial already supplied (as point boxes)."""
+
+    def __init__(self, functions: SpanFunctions, poly: np.ndarray) -> None:
+        self._f, self._poly = functions, poly
+
+    def _call(self, fun, lo, hi):
+        return fun([*lo, self._poly], [*hi, self._poly])
+
+    def value(self, lo, hi):
+        return self._call(self._f.value, lo, hi)
+
+    def d1(self, lo, hi):
+        return self._call(self._f.d1, lo, hi)
+
+    def d2(self, lo, hi):
+        return self._call(self._f.d2, lo, hi)
+
+    def jac_x(self, lo, hi):
+        return self._call(self._f.jac_x, lo, hi)
+
+    def point(self, u, x):
+        """Float values at local times ``u`` (1, n) for X columns ``x`` (n_x, n)."""
+        n = u.shape[1]
+        return self._f.point.map(n)(u, x, np.tile(self._poly[:1].T, n))
+
+
+def tile(x: np.ndarray, n: int) -> np.ndarray:
+    """The decision vector repeated as ``n`` rows (one per box)."""
+    return np.broadcast_to(np.asarray(x, dtype=float), (n, len(x)))

@@ -1,0 +1,128 @@
+"""The pointwise inequalities as functions of (u, X) on one knot span, for enclosures.
+
+On knot span ``j`` the trajectory is one polynomial in the local time ``u`` in [0, 1]
+(``s = s_lo + u h``), so every pointwise value is a branch-free SX expression of
+``(u, X)``: interval arithmetic can enclose it over a time interval and a box of X, and its
+derivatives in ``u`` and ``X`` give the mean-value and Taylor forms. Intervals must not
+straddle a knot: each enclosure is computed with the function of the span it lies in.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from motionspec.interval import IntervalFunction
+from motionspec.sip.nlp import pointwise_function
+from motionspec.sip.problem import Problem
+
+
+def span_coefficients(problem: Problem, span: int) -> np.ndarray:
+    """The span's polynomial matrices (q, dq/ds, d2q/ds2 in the local time), flattened."""
+    basis = problem.basis
+    return np.concatenate([basis.span_polynomials(k)[span].ravel(order="F")
+                           for k in range(3)])
+
+
+def span_state(problem: Problem, poly: ca.SX, u: ca.SX, x: ca.SX) -> ca.SX:
+    """``z = [q; dq/ds; d2q/ds2; T]`` at local time ``u``, from X (Horner).
+
+    ``poly`` holds a span's polynomial matrices (:func:`span_coefficients`), so one
+    function serves every span.
+    """
+    basis, n = problem.basis, len(problem.joints)
+    coef = ca.reshape(x[1:], basis.n_free, n)  # column j: joint j's free coefficients
+    parts, offset = [], 0
+    for k in range(3):
+        rows = basis.degree + 1 - k
+        c = ca.mtimes(ca.reshape(poly[offset:offset + rows * basis.n_free], rows,
+                                 basis.n_free), coef)  # (n_coef, n)
+        offset += rows * basis.n_free
+        acc = c[rows - 1, :]
+        for m in range(rows - 2, -1, -1):
+            acc = acc * u + c[m, :]
+        parts.append(acc.T)
+    return ca.vertcat(*parts, x[0])
+
+
+@dataclass
+class SpanFunctions:
+    """Interval evaluators of the pointwise values on a span and their derivatives.
+
+    Each takes inputs ``(u, X, poly)`` (boxes of shape (n, 1), (n, n_x) and the span's
+    :func:`span_coefficients` as point intervals) and returns the values (``value``),
+    ``dv/du`` (``d1``), ``d2v/du2`` (``d2``) or ``dv/dX`` (``jac_x``).
+    """
+
+    problem: Problem
+
+    @cached_property
+    def _symbols(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        u = ca.SX.sym("u")
+        x = ca.SX.sym("X", self.problem.n_x)
+        poly = ca.SX.sym("poly", len(span_coefficients(self.problem, 0)))
+        point = pointwise_function(self.problem)
+        values = point(span_state(self.problem, poly, u, x))[0]
+        return u, x, poly, values
+
+    def _interval(self, name: str, expr_of) -> IntervalFunction:
+        u, x, poly, values = self._symbols
+        return IntervalFunction(
+            ca.Function(name, [u, x, poly], [ca.cse(expr_of(u, x, values))]))
+
+    @cached_property
+    def value(self) -> IntervalFunction:
+        return self._interval("value", lambda u, x, v: v)
+
+    @cached_property
+    def d1(self) -> IntervalFunction:
+        # Forward mode along u: tighter enclosures than reverse mode (design notes).
+        return self._interval("d1", lambda u, x, v: ca.jtimes(v, u, ca.SX(1)))
+
+    @cached_property
+    def d2(self) -> IntervalFunction:
+        return self._interval(
+            "d2", lambda u, x, v: ca.jtimes(ca.jtimes(v, u, ca.SX(1)), u, ca.SX(1)))
+
+    @cached_property
+    def jac_x(self) -> IntervalFunction:
+        return self._interval("jac_x", lambda u, x, v: ca.jacobian(v, x))
+
+    @cached_property
+    def point(self) -> ca.Function:
+        """Float evaluation ``(u, X, poly) -> values`` (for samples and counterexamples)."""
+        u, x, poly, values = self._symbols
+        return ca.Function("point", [u, x, poly], [values])
+
+
+def span_of(problem: Problem, s_lo: float, s_hi: float) -> int:
+    """Index of the knot span holding [s_lo, s_hi]; raises if the interval straddles a knot."""
+    for j, (lo, hi) in enumerate(problem.basis.spans):
+        if lo <= s_lo and s_hi <= hi:
+            return j
+    raise ValueError(f"time interval [{s_lo}, {s_hi}] straddles a knot; split it at the knots")
+
+
+def local_time(problem: Problem, span: int, s_lo: np.ndarray,
+               s_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``u`` bounds of s-intervals on ``span``, rounded outward (covering a bit more time)."""
+    lo, hi = problem.basis.spans[span]
+    h = hi - lo
+    u_lo = np.nextafter(np.nextafter((np.asarray(s_lo) - lo) / h, -np.inf), -np.inf)
+    u_hi = np.nextafter(np.nextafter((np.asarray(s_hi) - lo) / h, np.inf), np.inf)
+    return u_lo, u_hi
+
+
+def partition(problem: Problem, k: int) -> np.ndarray:
+    """About ``k`` equal time intervals, split at the knots: array (K, 2) of s."""
+    spans = problem.basis.spans
+    per = max(1, round(k / len(spans)))
+    out = []
+    for lo, hi in spans:
+        edges = np.linspace(lo, hi, per + 1)
+        out.extend(itertools.pairwise(edges))
+    return np.array(out)

@@ -1,0 +1,101 @@
+"""``taylor`` backend: mean-value and second-order Taylor forms, intersected with the
+natural extension, plus a monotonicity test.
+
+For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``:
+
+- first order (mean value): ``v(m, X_m) + v_u([u], [X]) [-r, r] + v_X([u], [X]) ([X] - X_m)``
+- second order in time (point X): ``v(m) + v_u(m) [-r, r] + v_uu([u]) [0, r^2] / 2``
+- monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
+- natural: ``v([u], [X])``
+
+Each is a rigorous enclosure; their intersection is returned. Derivatives along ``u`` are
+forward mode (``jtimes``), tighter than reverse mode here. Every combination step below is
+rounded outward by one ulp, so the bounds stay rigorous in round-to-nearest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motionspec.backends.base import Backend, outward, tile
+
+
+def _mul_sym(a_lo, a_hi, r):
+    """``[a] * [-r, r]`` with ``r >= 0`` (r per row)."""
+    m = np.maximum(np.abs(a_lo), np.abs(a_hi)) * r
+    m = np.nextafter(m, np.inf)
+    return -m, m
+
+
+def _mul(a_lo, a_hi, b_lo, b_hi):
+    """``[a] * [b]``; non-finite products give the whole line."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = np.stack([a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi])
+    lo, hi = outward(p.min(axis=0), p.max(axis=0))
+    bad = ~np.isfinite(p).all(axis=0)
+    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+
+
+def _add(*terms):
+    lo = sum(t[0] for t in terms)
+    hi = sum(t[1] for t in terms)
+    # n - 1 additions, each within half an ulp of the exact sum: widen by n - 1 ulps.
+    for _ in range(len(terms) - 1):
+        lo, hi = outward(lo, hi)
+    with np.errstate(invalid="ignore"):
+        bad = np.isnan(lo) | np.isnan(hi)
+    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+
+
+class TaylorBackend(Backend):
+    """Tight rigorous enclosures (``options.order``: 1 or 2, default 2)."""
+
+    name = "taylor"
+    verified = True
+
+    def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
+        n = len(u_lo)
+        order = int(self.options.get("order", 2))
+        xl, xh = tile(x_lo, n), tile(x_hi, n)
+        point_x = bool(np.array_equal(x_lo, x_hi))
+        m = 0.5 * (u_lo + u_hi)
+        r = np.nextafter(np.maximum(u_hi - m, m - u_lo), np.inf)[:, None]
+        uc, ub = m[:, None], (u_lo[:, None], u_hi[:, None])
+        x_m = 0.5 * (np.asarray(x_lo) + np.asarray(x_hi))
+        xm = tile(x_m, n)
+
+        nat_lo, nat_hi = (a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
+        v_m = [a[0] for a in fun.value([uc, xm], [uc, xm])]
+        d1 = [a[0] for a in fun.d1([ub[0], xl], [ub[1], xh])]
+        terms = [v_m, _mul_sym(d1[0], d1[1], r)]
+        if not point_x:
+            jac_lo, jac_hi = (a[0] for a in fun.jac_x([ub[0], xl], [ub[1], xh]))
+            dx_lo, dx_hi = outward(xl - xm, xh - xm)
+            k = len(x_m)
+            # Dense Jacobians come column-major: per box, index = comp + n_comp * column.
+            jl = jac_lo.reshape(n, k, -1).transpose(0, 2, 1)
+            jh = jac_hi.reshape(n, k, -1).transpose(0, 2, 1)
+            prod = _mul(jl, jh, dx_lo[:, None, :], dx_hi[:, None, :])
+            sums = [(prod[0][:, :, i], prod[1][:, :, i]) for i in range(k)
+                    if np.any(dx_hi[:, i] != dx_lo[:, i])]
+            terms += sums
+        mv_lo, mv_hi = _add(*terms)
+        lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
+
+        if point_x:
+            if order >= 2:
+                d1m = [a[0] for a in fun.d1([uc, xm], [uc, xm])]
+                d2 = [a[0] for a in fun.d2([ub[0], xl], [ub[1], xh])]
+                half_r2 = np.nextafter(np.nextafter(r * r, np.inf) * 0.5, np.inf)
+                quad = _mul(d2[0], d2[1], np.zeros_like(half_r2), half_r2)
+                t2_lo, t2_hi = _add(v_m, _mul_sym(d1m[0], d1m[1], r), quad)
+                lo, hi = np.maximum(lo, t2_lo), np.minimum(hi, t2_hi)
+            monotone = (d1[0] > 0) | (d1[1] < 0)
+            if np.any(monotone):
+                a = [x[0] for x in fun.value([ub[0], xm], [ub[0], xm])]
+                b = [x[0] for x in fun.value([ub[1], xm], [ub[1], xm])]
+                mono_lo = np.minimum(a[0], b[0])
+                mono_hi = np.maximum(a[1], b[1])
+                lo = np.where(monotone, np.maximum(lo, mono_lo), lo)
+                hi = np.where(monotone, np.minimum(hi, mono_hi), hi)
+        return lo, hi
