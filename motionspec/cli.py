@@ -157,6 +157,44 @@ def plan(
     _out.print(f"certified: {doc['certified']}; wrote {out}")
 
 
+@app.command()
+def verify(
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    backend: Annotated[str, typer.Option(help="verified backend: taylor or interval")] = "taylor",
+    samples: Annotated[int, typer.Option(help="dense samples for the sampling report",
+                                         min=2, max=10_000_000)] = 100_000,
+    intervals: Annotated[int, typer.Option(help="initial time intervals", min=1,
+                                           max=100_000)] = 100,
+) -> None:
+    """Re-compute the certificate from the result file alone, and sample the motion densely.
+
+    Exit code 0 when certified, 1 when not, 2 on bad input.
+    """
+    from motionspec.verify import verify as run_verify
+
+    with _errors(), _progress(False) as say:
+        say(f"certifying {result} with the {backend} backend")
+        cert, dense = run_verify(result, backend, samples, intervals)
+    table = Table(title=f"{result}: {cert.backend} certificate over {len(cert.leaves)} "
+                  f"intervals, {dense.samples} dense samples", title_justify="left")
+    for col in ("family", "largest upper bound", "dense worst margin", "where (t s)",
+                "violating samples"):
+        table.add_column(col, justify="left" if col == "family" else "right")
+    bounds = cert.by_family()
+    for family in bounds:
+        unit = UNITS.get(family, "")
+        comp, t = dense.where.get(family, ("-", float("nan")))
+        table.add_row(family, f"{bounds[family]:+.4g} {unit}",
+                      f"{dense.worst.get(family, float('nan')):+.4g} {unit}",
+                      f"{comp} ({t:.4f})", str(dense.violations.get(family, 0)))
+    _out.print(table)
+    for s_, c, v in cert.violations[:5]:
+        _out.print(f"violation: {cert.components[c]} exceeds its limit by {v:.3g} at s = {s_:.5f}")
+    _out.print(f"certified: {str(cert.certified).lower()}")
+    if not cert.certified:
+        raise typer.Exit(1)
+
+
 def _atomic_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)

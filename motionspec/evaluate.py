@@ -44,10 +44,10 @@ def state_values(problem: Problem, x: np.ndarray, s: np.ndarray) -> dict[str, np
     offset = 0
     for term in problem.inequalities:
         n = len(term.components)
-        if term.family == "position" and term.linear_rows() is not None:
+        if term.family == "position" and term.linear:
             idx = [problem.joints.index(j) for j in term.joints]
             out[term.label] = q[idx].T
-        elif term.family == "velocity" and term.linear_rows() is not None:
+        elif term.family == "velocity" and term.linear:
             idx = [problem.joints.index(j) for j in term.joints]
             out[term.label] = qd[idx].T
         else:

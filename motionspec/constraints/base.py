@@ -136,6 +136,8 @@ class Inequality(Term):
 
     kind: ClassVar[str] = "inequality"
     family: ClassVar[str]
+    #: True when the term gives ``linear_rows`` (exact for all t) instead of ``state_values``.
+    linear: ClassVar[bool] = False
 
     components: tuple[str, ...]
     lower: np.ndarray

@@ -19,6 +19,7 @@ class JointPosition(Inequality):
 
     type: ClassVar[str] = "joint_position"
     family: ClassVar[str] = "position"
+    linear: ClassVar[bool] = True
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {
@@ -33,7 +34,8 @@ class JointPosition(Inequality):
         super().__init__(spec, ctx)
         self.joints = ctx.term_joints(spec)
         overrides = spec.params.get("limits", {})
-        bounds = [tuple(overrides.get(j, ctx.robot.position_limits(j))) for j in self.joints]
+        bounds = [tuple(overrides[j]) if j in overrides else ctx.robot.position_limits(j)
+                  for j in self.joints]
         self.components = tuple(f"q[{j}]" for j in self.joints)
         self.lower = np.array([b[0] for b in bounds], dtype=float)
         self.upper = np.array([b[1] for b in bounds], dtype=float)

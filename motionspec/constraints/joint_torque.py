@@ -33,7 +33,8 @@ class JointTorque(Inequality):
         super().__init__(spec, ctx)
         self.joints = ctx.term_joints(spec)
         overrides = spec.params.get("limits", {})
-        tmax = np.array([overrides.get(j, ctx.robot.torque_limit(j)) for j in self.joints])
+        tmax = np.array([overrides[j] if j in overrides else ctx.robot.torque_limit(j)
+                         for j in self.joints])
         self.components = tuple(f"tau[{j}]" for j in self.joints)
         self.lower, self.upper = -tmax.astype(float), tmax.astype(float)
         self._index = [ctx.joints.index(j) for j in self.joints]

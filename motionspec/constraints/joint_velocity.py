@@ -20,6 +20,7 @@ class JointVelocity(Inequality):
 
     type: ClassVar[str] = "joint_velocity"
     family: ClassVar[str] = "velocity"
+    linear: ClassVar[bool] = True
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {
@@ -34,7 +35,8 @@ class JointVelocity(Inequality):
         super().__init__(spec, ctx)
         self.joints = ctx.term_joints(spec)
         overrides = spec.params.get("limits", {})
-        vmax = np.array([overrides.get(j, ctx.robot.velocity_limit(j)) for j in self.joints])
+        vmax = np.array([overrides[j] if j in overrides else ctx.robot.velocity_limit(j)
+                         for j in self.joints])
         self.components = tuple(f"qd[{j}]" for j in self.joints)
         self.lower, self.upper = -vmax.astype(float), vmax.astype(float)
 

@@ -146,8 +146,8 @@ def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
         add("equality", k, eq.residual(qa, qda, targets), 0.0, 0.0)
     n_eq = row
     for k, term in enumerate(problem.inequalities):
-        rows = term.linear_rows(SAFETY)
-        if rows is not None:
+        if term.linear:
+            rows = term.linear_rows(SAFETY)
             add("linear", k, ca.mtimes(_sparse(rows.A), x), rows.lower, rows.upper)
     n_smooth = row
     n_comp = point.size1_out(0)

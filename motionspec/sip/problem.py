@@ -50,12 +50,12 @@ class Problem:
     @property
     def pointwise(self) -> tuple[Inequality, ...]:
         """Inequalities evaluated from the state at an instant (torque, ZMP, ...)."""
-        return tuple(t for t in self.inequalities if t.linear_rows() is None)
+        return tuple(t for t in self.inequalities if not t.linear)
 
     @property
     def linear(self) -> tuple[Inequality, ...]:
         """Inequalities made exact by linear rows on X (joint position, velocity, ...)."""
-        return tuple(t for t in self.inequalities if t.linear_rows() is not None)
+        return tuple(t for t in self.inequalities if t.linear)
 
     def targets(self, overrides: dict[str, float] | None = None) -> Targets:
         """The task's named targets, optionally changed (unknown names are errors)."""
