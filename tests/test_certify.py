@@ -1,0 +1,163 @@
+"""Certificates of the kick: enclosures contain every sampled value; certify and verify agree.
+
+Soundness is checked against dense float sampling of the same motion (the B-spline and the
+re-rooted dynamics, whose torques are tested against pinocchio in test_dynamics.py).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from motionspec.backends.grid import GridBackend
+from motionspec.backends.interval import IntervalBackend
+from motionspec.backends.taylor import TaylorBackend
+from motionspec.certify import certify, pointwise_meta
+from motionspec.evaluate import state_values
+from motionspec.verify import verify
+
+CHECKED = {"points": 0}
+
+
+@pytest.fixture(scope="module")
+def setup(kick_plan):
+    problem = kick_plan.result.problem
+    x = np.asarray(kick_plan.doc["decision"]["x"])
+    return problem, x, {"interval": IntervalBackend(problem), "taylor": TaylorBackend(problem)}
+
+
+def _pointwise(problem, x, s):
+    values = state_values(problem, x, s)
+    return np.hstack([values[t.label] for t in problem.pointwise])
+
+
+def test_kick_plan_is_certified(kick_plan):
+    doc = kick_plan.doc
+    assert doc["certified"] is True
+    cert = doc["certificate"]
+    assert cert["backend"] == "taylor"
+    assert all(v <= 0 for v in cert["families"].values())
+    assert {"position", "velocity", "torque", "zmp"} <= set(cert["families"])
+    # The partition covers [0, 1] without gaps and never straddles a knot.
+    leaves = np.array(cert["partition"])
+    assert leaves[0, 0] == 0.0 and leaves[-1, 1] == 1.0
+    np.testing.assert_array_equal(leaves[1:, 0], leaves[:-1, 1])
+    knots = np.unique(doc["trajectory"]["knots"])
+    for a, b in leaves:
+        assert not np.any((knots > a) & (knots < b))
+
+
+def test_verify_agrees_and_dense_sampling_finds_no_violation(kick_plan):
+    cert, dense = verify(kick_plan.path, "taylor", samples=100_000)
+    assert cert.certified
+    assert dense.samples == 100_000
+    assert all(n == 0 for n in dense.violations.values()), dense.violations
+    assert all(m > 0 for m in dense.worst.values()), dense.worst
+    # The certified upper bound can only be above the sampled worst value.
+    for family, bound in cert.by_family().items():
+        assert bound >= -dense.worst[family] - 1e-12
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(span=st.integers(0, 3), a=st.floats(0, 1), width=st.floats(1e-4, 1.0),
+       scale=st.floats(0, 0.05), seed=st.integers(0, 2**31 - 1),
+       backend=st.sampled_from(["interval", "taylor"]))
+def test_point_enclosures_contain_samples(setup, span, a, width, scale, seed, backend):
+    problem, x0, backends = setup
+    rng = np.random.default_rng(seed)
+    x = x0 + scale * rng.standard_normal(len(x0)) * np.r_[0.0, np.ones(len(x0) - 1)]
+    lo, hi = problem.basis.spans[span]
+    s_lo = lo + a * (hi - lo) * (1 - width)
+    s_hi = min(hi, s_lo + width * (hi - lo))
+    enc = backends[backend].enclose(x, x, np.array([[s_lo, s_hi]]))
+    s = np.concatenate([[s_lo, s_hi], rng.uniform(s_lo, s_hi, 60)])
+    values = _pointwise(problem, x, s)
+    CHECKED["points"] += values.size
+    assert np.all(values >= enc.lower[0]), (values.min(axis=0) - enc.lower[0]).min()
+    assert np.all(values <= enc.upper[0]), (enc.upper[0] - values.max(axis=0)).min()
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(span=st.integers(0, 3), a=st.floats(0, 0.9), radius=st.floats(1e-4, 2e-2),
+       seed=st.integers(0, 2**31 - 1))
+def test_box_enclosures_contain_samples(setup, span, a, radius, seed):
+    """Taylor over (time interval) x (box of 6 coefficients): every motion in the box."""
+    problem, x0, backends = setup
+    rng = np.random.default_rng(seed)
+    moving = rng.choice(np.arange(1, len(x0)), size=6, replace=False)
+    x_lo, x_hi = x0.copy(), x0.copy()
+    x_lo[moving] -= radius
+    x_hi[moving] += radius
+    lo, hi = problem.basis.spans[span]
+    s_lo = lo + a * (hi - lo)
+    s_hi = min(hi, s_lo + 0.05 * (hi - lo))
+    enc = backends["taylor"].enclose(x_lo, x_hi, np.array([[s_lo, s_hi]]))
+    for _ in range(8):
+        x = x0.copy()
+        x[moving] = rng.uniform(x_lo[moving], x_hi[moving])
+        s = rng.uniform(s_lo, s_hi, 12)
+        values = _pointwise(problem, x, s)
+        CHECKED["points"] += values.size
+        assert np.all(values >= enc.lower[0]) and np.all(values <= enc.upper[0])
+
+
+def test_taylor_is_tighter_than_interval(setup):
+    problem, x, backends = setup
+    from motionspec.backends.spans import partition
+
+    iv = partition(problem, 100)
+    t = backends["taylor"].enclose(x, x, iv)
+    n = backends["interval"].enclose(x, x, iv)
+    width_t = np.median(t.upper - t.lower)
+    width_n = np.median(n.upper - n.lower)
+    assert width_t < 0.5 * width_n
+
+
+def test_grid_backend_cannot_certify(setup):
+    problem, x, _ = setup
+    with pytest.raises(ValueError, match="samples"):
+        certify(problem, x, x, GridBackend(problem))
+
+
+def _limit_at(doc, joint, limit):
+    doc = copy.deepcopy(doc)
+    doc["limits"]["torque"][joint] = [-limit, limit]
+    return doc
+
+
+def test_a_limit_below_the_true_peak_is_a_violation(kick_plan, tmp_path):
+    """Lower one torque limit under its sampled peak: verify must find the violation."""
+    problem = kick_plan.result.problem
+    x = np.asarray(kick_plan.doc["decision"]["x"])
+    comps, _, _, _ = pointwise_meta(problem)
+    s = np.linspace(0, 1, 4001)
+    values = _pointwise(problem, x, s)
+    c = int(np.argmax(np.abs(values[:, :12]).max(axis=0)))
+    joint = comps[c][4:-1]
+    peak = float(np.abs(values[:, c]).max())
+    where = s[int(np.argmax(np.abs(values[:, c])))]
+
+    low = tmp_path / "low.json"
+    low.write_text(json.dumps(_limit_at(kick_plan.doc, joint, peak - 0.05)))
+    cert, dense = verify(low, "taylor", samples=4001)
+    assert not cert.certified
+    assert dense.violations["torque"] > 0
+    assert cert.violations, "a sampled violation must be reported as such"
+    assert any(abs(v_s - where) < 0.05 for v_s, _, _ in cert.violations)
+
+    # Just above the peak the bisection proves it again.
+    high = tmp_path / "high.json"
+    high.write_text(json.dumps(_limit_at(kick_plan.doc, joint, peak + 0.01)))
+    cert, dense = verify(high, "taylor", samples=4001)
+    assert cert.certified and dense.violations["torque"] == 0
+
+
+def test_points_checked_report():
+    """Keep the count visible in the test log (pytest -rP shows it)."""
+    print(f"enclosure soundness: {CHECKED['points']} sampled values checked")
+    assert CHECKED["points"] > 0
