@@ -22,6 +22,7 @@ from motionspec.evaluate import state_values
 from motionspec.verify import verify
 
 CHECKED = {"points": 0}
+FIXTURE_OK = [HealthCheck.function_scoped_fixture]
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +64,7 @@ def test_verify_agrees_and_dense_sampling_finds_no_violation(kick_plan):
         assert bound >= -dense.worst[family] - 1e-12
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=25, deadline=None, suppress_health_check=FIXTURE_OK)
 @given(span=st.integers(0, 3), a=st.floats(0, 1), width=st.floats(1e-4, 1.0),
        scale=st.floats(0, 0.05), seed=st.integers(0, 2**31 - 1),
        backend=st.sampled_from(["interval", "taylor"]))
@@ -82,7 +83,7 @@ def test_point_enclosures_contain_samples(setup, span, a, width, scale, seed, ba
     assert np.all(values <= enc.upper[0]), (enc.upper[0] - values.max(axis=0)).min()
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=10, deadline=None, suppress_health_check=FIXTURE_OK)
 @given(span=st.integers(0, 3), a=st.floats(0, 0.9), radius=st.floats(1e-4, 2e-2),
        seed=st.integers(0, 2**31 - 1))
 def test_box_enclosures_contain_samples(setup, span, a, radius, seed):
