@@ -19,6 +19,7 @@ import numpy as np
 from motionspec.backends.base import Backend
 from motionspec.backends.spans import local_time, partition, span_of
 
+MAX_CLASSIFIED = 256
 GAMMA = 2.0**-52  # a bit more than the unit roundoff; used in error bounds of dot products
 
 
@@ -26,8 +27,9 @@ GAMMA = 2.0**-52  # a bit more than the unit roundoff; used in error bounds of d
 class Certificate:
     """The result of certifying one motion (or one box of motions).
 
-    ``excess[c]`` is the largest upper bound found of ``value - upper`` or ``lower - value``
-    for pointwise component ``c`` over every leaf interval; all <= 0 means proven.
+    ``excess[r]`` is the largest upper bound found of certificate row ``r`` (``g_r <= 0``:
+    torque minus its limit, ZMP moment bounds, ...) over every leaf interval; all <= 0 means
+    proven.
     ``linear`` gives the same per family for the hull rows (position, velocity).
     """
 
@@ -38,7 +40,8 @@ class Certificate:
     leaves: np.ndarray
     excess: np.ndarray
     linear: dict[str, float]
-    violations: list[tuple[float, int, float]] = field(default_factory=list)
+    # (s, certificate row, excess, X of the violating motion)
+    violations: list[tuple[float, int, float, np.ndarray]] = field(default_factory=list)
     overestimated: list[tuple[float, float, int, float]] = field(default_factory=list)
     enclosures: int = 0
     seconds: float = 0.0
@@ -64,20 +67,10 @@ class Certificate:
                 for c, f, e in zip(self.components, self.families, self.excess, strict=True)
             ],
             "violations": [{"s": s, "component": self.components[c], "value": v}
-                           for s, c, v in self.violations],
+                           for s, c, v, _ in self.violations],
             "overestimated": [{"interval": [a, b], "component": self.components[c],
                                "excess": e} for a, b, c, e in self.overestimated],
         }
-
-
-def pointwise_meta(problem) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray, np.ndarray]:
-    """(components, families, lower, upper) of the pointwise inequalities."""
-    terms = problem.pointwise
-    comps = tuple(c for t in terms for c in t.components)
-    fams = tuple(t.family for t in terms for _ in t.components)
-    lower = np.concatenate([t.lower for t in terms]) if terms else np.zeros(0)
-    upper = np.concatenate([t.upper for t in terms]) if terms else np.zeros(0)
-    return comps, fams, lower, upper
 
 
 def linear_excess(problem, x_lo: np.ndarray, x_hi: np.ndarray) -> dict[str, float]:
@@ -96,70 +89,114 @@ def linear_excess(problem, x_lo: np.ndarray, x_hi: np.ndarray) -> dict[str, floa
     return out
 
 
-def _excess(lower_b, upper_b, lower, upper) -> np.ndarray:
-    with np.errstate(invalid="ignore"):
-        e = np.maximum(upper_b - upper, lower - lower_b)
-    return np.where(np.isnan(e), np.inf, e)
+def _excess(upper_b: np.ndarray) -> np.ndarray:
+    return np.where(np.isnan(upper_b), np.inf, upper_b)
 
 
 def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
-            intervals: int = 100, max_depth: int = 10, samples: int = 9) -> Certificate:
-    """Prove every inequality for every X in [x_lo, x_hi] and every t, or say where not."""
+            intervals: int = 100, max_depth: int = 10, samples: int = 9,
+            split_box: np.ndarray | None = None, max_pieces: int = 200_000,
+            deadline: float | None = None) -> Certificate:
+    """Prove every inequality for every X in [x_lo, x_hi] and every t, or say where not.
+
+    Branch and bound over pieces (box of X) x (time interval): a piece whose enclosure
+    crosses a limit is bisected in time, or, with ``split_box`` (one weight per X entry,
+    0 for entries that do not move), along its widest weighted side of the box once its time
+    interval has been halved twice. Pieces past ``max_depth`` splits, ``max_pieces`` or the
+    ``deadline`` (``time.perf_counter()``) are left unproven and sampled for violations.
+    """
     start = time.perf_counter()
-    comps, fams, lower, upper = pointwise_meta(problem)
+    _, meta = problem.certificate_function
+    comps, fams = meta.labels, meta.families
     if not backend.verified:
         raise ValueError(f"backend {backend.name!r} gives samples, not enclosures")
-    pending = partition(problem, intervals)
-    leaves, leaf_excess = [], []
+    ivs = partition(problem, intervals)
+    k = len(ivs)
+    blo = np.tile(np.asarray(x_lo, dtype=float), (k, 1))
+    bhi = np.tile(np.asarray(x_hi, dtype=float), (k, 1))
+    tdepth = np.zeros(k, dtype=int)
+    depth = np.zeros(k, dtype=int)
+    done: list[tuple[np.ndarray, ...]] = []
     count = 0
-    for depth in range(max_depth + 1):
-        if not len(pending):
-            break
-        enc = backend.enclose(x_lo, x_hi, pending)
-        count += len(pending)
-        ex = _excess(enc.lower, enc.upper, lower, upper)
+    while len(ivs):
+        enc = backend.enclose(blo, bhi, ivs)
+        count += len(ivs)
+        ex = _excess(enc.upper)
         good = (ex <= 0).all(axis=1)
-        leaves.append(pending[good])
-        leaf_excess.append(ex[good])
-        bad = pending[~good]
-        if depth == max_depth:
-            leaves.append(bad)
-            leaf_excess.append(ex[~good])
+        out_of_budget = count >= max_pieces or (deadline is not None
+                                                and time.perf_counter() > deadline)
+        final = good | (depth >= max_depth) | out_of_budget
+        done.append((ivs[final], blo[final], bhi[final], ex[final]))
+        bad = ~final
+        ivs, blo, bhi = ivs[bad], blo[bad], bhi[bad]
+        tdepth, depth = tdepth[bad], depth[bad] + 1
+        if not len(ivs):
             break
-        mid = 0.5 * (bad[:, 0] + bad[:, 1])
-        pending = np.concatenate([np.column_stack([bad[:, 0], mid]),
-                                  np.column_stack([mid, bad[:, 1]])])
-    all_leaves = np.concatenate(leaves) if leaves else np.zeros((0, 2))
-    all_excess = np.concatenate(leaf_excess) if leaf_excess else np.zeros((0, len(comps)))
-    order = np.argsort(all_leaves[:, 0])
-    all_leaves, all_excess = all_leaves[order], all_excess[order]
+        if split_box is not None:
+            side = np.where(split_box > 0, (bhi - blo) / np.where(split_box > 0, split_box, 1),
+                            0.0)
+            by_box = (tdepth >= 2) & (side.max(axis=1) > 0)
+        else:
+            by_box = np.zeros(len(ivs), dtype=bool)
+        mid_t = 0.5 * (ivs[:, 0] + ivs[:, 1])
+        t_rows = ~by_box
+        new_iv = [np.column_stack([ivs[t_rows, 0], mid_t[t_rows]]),
+                  np.column_stack([mid_t[t_rows], ivs[t_rows, 1]])]
+        new_lo = [blo[t_rows], blo[t_rows]]
+        new_hi = [bhi[t_rows], bhi[t_rows]]
+        new_td = [tdepth[t_rows] + 1] * 2
+        new_d = [depth[t_rows]] * 2
+        if by_box.any():
+            rows = np.flatnonzero(by_box)
+            col = np.argmax(side[rows], axis=1)
+            mid_x = 0.5 * (blo[rows, col] + bhi[rows, col])
+            left_hi, right_lo = bhi[rows].copy(), blo[rows].copy()
+            left_hi[np.arange(len(rows)), col] = mid_x
+            right_lo[np.arange(len(rows)), col] = mid_x
+            new_iv += [ivs[rows], ivs[rows]]
+            new_lo += [blo[rows], right_lo]
+            new_hi += [left_hi, bhi[rows]]
+            new_td += [tdepth[rows]] * 2
+            new_d += [depth[rows]] * 2
+        ivs, blo, bhi = np.concatenate(new_iv), np.concatenate(new_lo), np.concatenate(new_hi)
+        tdepth, depth = np.concatenate(new_td), np.concatenate(new_d)
 
-    violations, over = _classify(problem, backend, x_lo, x_hi, all_leaves, all_excess,
-                                 lower, upper, samples)
-    per_comp = all_excess.max(axis=0) if len(all_excess) else np.full(len(comps), -np.inf)
+    leaves = np.concatenate([d[0] for d in done])
+    leaf_lo = np.concatenate([d[1] for d in done])
+    leaf_hi = np.concatenate([d[2] for d in done])
+    excess = np.concatenate([d[3] for d in done])
+    order = np.lexsort((leaves[:, 1], leaves[:, 0]))
+    leaves, leaf_lo, leaf_hi, excess = leaves[order], leaf_lo[order], leaf_hi[order], excess[order]
+
+    violations, over = _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples)
+    per_comp = excess.max(axis=0) if len(excess) else np.full(len(comps), -np.inf)
     linear = linear_excess(problem, x_lo, x_hi)
     certified = bool((per_comp <= 0).all() and all(v <= 0 for v in linear.values()))
-    return Certificate(certified, backend.name, comps, fams, all_leaves, per_comp, linear,
+    return Certificate(certified, backend.name, comps, fams, leaves, per_comp, linear,
                        violations, over, count, time.perf_counter() - start)
 
 
-def _classify(problem, backend, x_lo, x_hi, leaves, excess, lower, upper, samples):
-    """Sample each unproven leaf: a point past a limit is a violation, else over-estimation."""
-    violations: list[tuple[float, int, float]] = []
+def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):
+    """Sample each unproven leaf (at the middle of its box): a point past a limit is a
+    violation, else the enclosure over-estimates."""
+    violations: list[tuple[float, int, float, np.ndarray]] = []
     over: list[tuple[float, float, int, float]] = []
-    x_mid = 0.5 * (np.asarray(x_lo) + np.asarray(x_hi))
-    for k in np.flatnonzero((excess > 0).any(axis=1)):
+    unproven = np.flatnonzero((excess > 0).any(axis=1))
+    # The worst leaves first, and a bounded number: past that, they are all unproven anyway.
+    unproven = unproven[np.argsort(-excess[unproven].max(axis=1))][:MAX_CLASSIFIED]
+    for k in unproven:
+        x_mid = 0.5 * (leaf_lo[k] + leaf_hi[k])
         a, b = leaves[k]
         s = np.linspace(a, b, samples)
         j = span_of(problem, a, b)
         u, _ = local_time(problem, j, s, s)
         vals = np.asarray(backend.bound(j).point(np.clip(u, 0, 1)[None, :],
                                                  np.tile(x_mid[:, None], len(s)))).T
-        point_excess = np.maximum(vals - upper, lower - vals)
+        point_excess = vals
         for c in np.flatnonzero(excess[k] > 0):
             i = int(np.argmax(point_excess[:, c]))
             if point_excess[i, c] > 0:
-                violations.append((float(s[i]), int(c), float(point_excess[i, c])))
+                violations.append((float(s[i]), int(c), float(point_excess[i, c]), x_mid))
             else:
                 over.append((float(a), float(b), int(c), float(excess[k, c])))
     return violations, over

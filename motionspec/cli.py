@@ -10,7 +10,6 @@ import csv
 import io
 import os
 import sys
-import tempfile
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -30,8 +29,10 @@ app = typer.Typer(
     help="Plan humanoid motions certified safe over continuous time, and re-plan them fast.",
 )
 
-_err = Console(stderr=True, highlight=False)
-_out = Console(highlight=False)
+# soft_wrap: plain lines are never broken at the console width (tables still fit it), so a
+# message stays one line and a path in it stays whole.
+_err = Console(stderr=True, highlight=False, soft_wrap=True)
+_out = Console(highlight=False, soft_wrap=True)
 
 
 def _fail(exc: MotionspecError) -> None:
@@ -61,8 +62,18 @@ def _progress(quiet: bool):
 
 
 def _output_path(path: Path, flag: str = "-o") -> Path:
-    if path.exists() and path.is_dir():
+    """Refuse an output path that cannot be written, before any work is done."""
+    if path.is_dir():
         raise SpecError(str(path), f"{flag} names a directory", "give a file name")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # missing folders are created when the file is written
+    if not folder.is_dir():
+        raise SpecError(str(path), f"{flag}: {folder} is not a directory",
+                        "give a path inside a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SpecError(str(path), f"{flag}: the folder {folder} is not writable",
+                        "give a path inside a writable folder")
     return path
 
 
@@ -79,6 +90,8 @@ def _margin_table(title: str, margins: dict[str, Any], units: dict[str, str]) ->
 
 
 UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m"}
+# Certificates prove the ZMP bounds as moments about the sole's bounds (no division by fz).
+CERT_UNITS = UNITS | {"zmp": "N m", "contact": "N"}
 
 
 @app.command()
@@ -150,11 +163,76 @@ def plan(
                              doc["margins"]["dense"], UNITS))
     cert = doc.get("certificate")
     if cert:
-        fams = ", ".join(f"{f} {v:+.3g}" for f, v in cert["families"].items())
+        fams = ", ".join(f"{f} {v:+.3g} {CERT_UNITS.get(f, '')}"
+                         for f, v in cert["families"].items())
         _out.print(f"certificate ({cert['backend']}, {cert['intervals']} intervals, "
                    f"{cert['rounds']} round(s), {cert['seconds']:.2f} s): largest upper bound "
                    f"of value - limit per family: {fams}")
     _out.print(f"certified: {doc['certified']}; wrote {out}")
+
+
+def _task_of(doc: dict, path: Path):
+    """The task a result was planned from, checked against the hash the result recorded."""
+    import hashlib
+
+    from motionspec.spec import load_task
+
+    task_file = Path(doc["task"]["file"])
+    if not task_file.is_absolute():
+        task_file = path.resolve().parent / task_file
+    if not task_file.is_file():
+        raise SpecError(str(path), f"task.file: {task_file} not found",
+                        "keep the task file where it was planned")
+    digest = hashlib.sha256(task_file.read_bytes()).hexdigest()
+    if digest != doc["task"]["sha256"]:
+        raise SpecError(str(path), f"task.file: {task_file} changed since it was planned",
+                        "re-run motionspec plan")
+    return load_task(task_file)
+
+
+@app.command()
+def inflate(
+    result: Annotated[Path, typer.Argument(help="plan result JSON")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="box JSON to write")] = Path(
+        "box.json"),
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Find the largest certified box of safe motions around the plan (task's inflate:)."""
+    import math
+
+    from motionspec.inflate import inflate as run_inflate
+    from motionspec.result import box_document, read_json, write_json
+    from motionspec.sip.problem import compile_task
+
+    with _errors():
+        out = _output_path(output)
+        doc = read_json(result)
+        if doc["kind"] != "plan":
+            raise SpecError(str(result), f"kind is {doc['kind']!r}", "inflate a plan result")
+        problem = compile_task(_task_of(doc, result))
+        x_star = np.asarray(doc["decision"]["x"], dtype=float)
+        with _progress(quiet) as say:
+            box = run_inflate(problem, x_star, progress=say)
+        box_doc = box_document(doc, box, problem, out, result)
+        write_json(box_doc, out)
+    if quiet:
+        return
+    table = Table(title=f"feasible box: delta = {box.delta:.4g} ({box.check.status}, "
+                  f"{box.check.pieces} pieces, {box.seconds:.1f} s)", title_justify="left")
+    for col in ("parameter", "optimal", "lower", "upper"):
+        table.add_column(col, justify="left" if col == "parameter" else "right")
+    lo, hi = box.bounds()
+    for label, i in zip(box.spec.labels, box.spec.indices, strict=True):
+        f = (lambda v: f"{v:.4f} s") if i == 0 else (lambda v: f"{math.degrees(v):.2f} deg")
+        table.add_row(label, f(x_star[i]), f(lo[i]), f(hi[i]))
+    _out.print(table)
+    larger = box.larger
+    _out.print(f"a box 5% larger (delta {larger['delta']:.4g}): {larger['status']}"
+               + (f" ({larger['counterexample']['component']})"
+                  if larger.get("counterexample") else ""))
+    _out.print(f"certified: {str(box_doc['certified']).lower()}; wrote {out}")
+    if not box_doc["certified"]:
+        raise typer.Exit(1)
 
 
 @app.command()
@@ -182,29 +260,16 @@ def verify(
         table.add_column(col, justify="left" if col == "family" else "right")
     bounds = cert.by_family()
     for family in bounds:
-        unit = UNITS.get(family, "")
         comp, t = dense.where.get(family, ("-", float("nan")))
-        table.add_row(family, f"{bounds[family]:+.4g} {unit}",
-                      f"{dense.worst.get(family, float('nan')):+.4g} {unit}",
+        table.add_row(family, f"{bounds[family]:+.4g} {CERT_UNITS.get(family, '')}",
+                      f"{dense.worst.get(family, float('nan')):+.4g} {UNITS.get(family, '')}",
                       f"{comp} ({t:.4f})", str(dense.violations.get(family, 0)))
     _out.print(table)
-    for s_, c, v in cert.violations[:5]:
+    for s_, c, v, _ in cert.violations[:5]:
         _out.print(f"violation: {cert.components[c]} exceeds its limit by {v:.3g} at s = {s_:.5f}")
     _out.print(f"certified: {str(cert.certified).lower()}")
     if not cert.certified:
         raise typer.Exit(1)
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 @app.command()
@@ -217,11 +282,15 @@ def export(
 ) -> None:
     """Write t, q, qd, qdd and torque per planned joint at a fixed rate, for a controller."""
     from motionspec.motion import Motion
+    from motionspec.result import atomic_write_text
 
     with _errors():
         out = _output_path(output)
         motion = Motion.from_file(result)
-        n = int(np.floor(motion.duration * rate + 1e-9)) + 1
+        n = _samples_within(motion.duration, rate)
+        if n > MAX_ROWS:
+            raise SpecError(str(result), f"trajectory.duration: {motion.duration:g} s at "
+                            f"{rate:g} Hz gives {n} rows, over {MAX_ROWS}", "lower --rate")
         t = np.arange(n) / rate
         s = t / motion.duration
         q, qd, qdd = motion.state(s)
@@ -234,27 +303,41 @@ def export(
         writer.writerow(header)
         table = np.vstack([t[None, :], q, qd, qdd, tau]).T
         writer.writerows([[f"{v:.9g}" for v in row] for row in table])
-        _atomic_text(out, buf.getvalue())
+        atomic_write_text(out, buf.getvalue(), "CSV file")
     _out.print(f"wrote {out}: {n} rows at {rate:g} Hz, {len(motion.joints)} joints "
                "(rad, rad/s, rad/s^2, N m)")
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point for ``python -m motionspec``; returns the exit code."""
-    try:
-        app(args=argv, standalone_mode=False)
-    except typer.Exit as exc:
-        return exc.exit_code
-    except SystemExit as exc:  # click's own usage errors
-        return int(exc.code or 0)
-    except Exception as exc:
-        import click
+MAX_ROWS = 1_000_000  # export: 100 s at 10 kHz; a CSV of a few hundred MB
 
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            return exc.exit_code
-        raise
+
+def _samples_within(duration: float, rate: float) -> int:
+    """How many instants k / rate, k = 0, 1, ..., lie in [0, duration]: floor(T rate) + 1.
+
+    The product is rounded, so it is nudged up (0.29 * 100 = 28.999999999999996, yet
+    29 / 100 == 0.29) and then every kept instant is checked against the duration.
+    """
+    n = int(np.floor(duration * rate + 1e-9)) + 1
+    while n > 1 and (n - 1) / rate > duration:
+        n -= 1
+    return n
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point for ``python -m motionspec``; returns the exit code.
+
+    Runs the app exactly as the ``motionspec`` script does (standalone mode: usage errors and
+    ``--help`` handled by typer), and turns its ``SystemExit`` into a return value.
+    """
+    try:
+        app(args=argv)
+    except SystemExit as exc:
+        code = exc.code
+        if code is None:
+            return 0
+        return code if isinstance(code, int) else 1
     return 0
+
 
 if __name__ == "__main__":
     sys.exit(main())

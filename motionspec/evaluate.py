@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from motionspec.sip.nlp import lift_matrix, pointwise_function
 from motionspec.sip.problem import Problem
 
 
@@ -38,8 +37,10 @@ def state_values(problem: Problem, x: np.ndarray, s: np.ndarray) -> dict[str, np
     duration, p_free = problem.split(x)
     q, qd, _ = problem.basis.evaluate(p_free, duration, s)
     out: dict[str, np.ndarray] = {}
-    point = pointwise_function(problem)
-    z = np.column_stack([lift_matrix(problem, si) @ x for si in s]) if len(s) else None
+    point = problem.point_function
+    b = [problem.basis.basis_matrix(s, k) for k in range(3)]
+    z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
+                   np.full((len(s), 1), duration)]).T if len(s) else None
     pointwise = np.asarray(point.map(len(s))(z)[0]).T if z is not None else None
     offset = 0
     for term in problem.inequalities:

@@ -20,6 +20,18 @@ from motionspec.errors import RobotError, SpecError
 from motionspec.result import read_json, urdf_of
 
 
+def _load_urdf(urdf: Path, path: str | Path) -> pin.Model:
+    """The URDF's pinocchio model; what urdfdom prints on fd 2 goes into the message."""
+    from motionspec.robot.model import _build_model
+
+    model, parser = _build_model(urdf)
+    if model is None:
+        detail = f" ({' '.join(parser.split())[:160]})" if parser else ""
+        raise SpecError(f"{path}", f"robot.urdf: pinocchio cannot read {urdf}{detail}",
+                        "keep a valid URDF at that path")
+    return model
+
+
 @dataclass(frozen=True)
 class Motion:
     """Joint trajectories and the dynamics of the robot on its support sole."""
@@ -38,12 +50,13 @@ class Motion:
 
     @staticmethod
     def from_document(doc: dict[str, Any], path: str | Path) -> Motion:
+        """Rebuild the motion; a result that cannot describe one is a one-line SpecError."""
         robot, traj = doc["robot"], doc["trajectory"]
         urdf = urdf_of(doc, path)
         if not urdf.is_file():
             raise SpecError(f"{path}", f"robot.urdf: {urdf} not found",
                             "keep the URDF next to the result or fix the path")
-        model = pin.buildModelFromUrdf(str(urdf))
+        model = _load_urdf(urdf, path)
         joints = tuple(traj["joints"])
         q_ref = pin.neutral(model)
         for name, value in robot["locked"].items():
@@ -55,15 +68,28 @@ class Motion:
         if missing:
             raise RobotError(f"{path}", f"trajectory.joints: {missing[0]!r} is not a URDF joint",
                              "regenerate the result")
-        lock = [model.getJointId(n) for n in model.names[1:] if n not in joints]
-        reduced = pin.buildReducedModel(model, lock, q_ref)
-        dynamics = Dynamics.build(reduced, robot["support_frame"], joints)
+        twice = [j for i, j in enumerate(joints) if j in joints[:i]]
+        if twice:
+            raise SpecError(f"{path}", f"trajectory.joints: {twice[0]!r} is listed twice",
+                            "regenerate the result")
+        frame = robot["support_frame"]
+        if not model.existFrame(frame):
+            raise RobotError(f"{path}", f"robot.support_frame: {frame!r} is not a frame of "
+                             f"{urdf.name}", "name a link of the URDF")
         knots = np.asarray(traj["knots"], dtype=float)
         degree = int(traj["degree"])
-        ctrl = np.asarray(traj["control_points"], dtype=float)
-        if ctrl.shape != (len(joints), len(knots) - degree - 1):
+        if np.any(np.diff(knots) < 0) or len(knots) < 2 * (degree + 1):
+            raise SpecError(f"{path}", f"trajectory.knots: not a non-decreasing vector of at "
+                            f"least {2 * (degree + 1)} knots (degree {degree})",
+                            "regenerate the result")
+        rows = traj["control_points"]
+        if len(rows) != len(joints) or any(len(r) != len(knots) - degree - 1 for r in rows):
             raise SpecError(f"{path}", "trajectory.control_points: shape does not match "
                             "joints x (len(knots) - degree - 1)", "regenerate the result")
+        ctrl = np.asarray(rows, dtype=float)
+        lock = [model.getJointId(n) for n in model.names[1:] if n not in joints]
+        reduced = pin.buildReducedModel(model, lock, q_ref)
+        dynamics = Dynamics.build(reduced, frame, joints)
         splines = tuple(BSpline(knots, row, degree) for row in ctrl)
         return Motion(doc, joints, float(traj["duration"]), splines, dynamics)
 

@@ -15,7 +15,8 @@ from motionspec.errors import SolveError, SpecError
 from motionspec.evaluate import Margins, equality_residuals, margins
 from motionspec.sip.ipopt import SUCCESS, IpoptSolver, SolveStats
 from motionspec.sip.kernels import Kernels, build_kernels
-from motionspec.sip.nlp import build_nlp, pointwise_function
+from motionspec.sip.meta import CertificateMeta
+from motionspec.sip.nlp import build_nlp
 from motionspec.sip.problem import Problem, compile_task
 from motionspec.spec.model import TaskSpec
 
@@ -80,7 +81,7 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     say(f"building the NLP ({problem.n_x} parameters, {n} grid points; the first run of a "
         "task compiles its kernels, about a minute)")
     start = time.perf_counter()
-    kernels = build_kernels(pointwise_function(problem), task.solver.compile)
+    kernels = build_kernels(problem.point_function, task.solver.compile)
     nlp = build_nlp(problem, samples, kernels)
     solver = IpoptSolver.build(nlp, task.solver)
     times["build"] = time.perf_counter() - start
@@ -94,7 +95,9 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     backend_cls = _backend_class(task) if verify is None else verify
     if backend_cls.verified:
         backend = backend_cls(problem, task.backend.options)
-        tightening = np.zeros((len(samples), backend.n_components))
+        n_values = sum(len(t.components) for t in problem.pointwise)
+        meta = problem.certificate_function[1]
+        tightening = np.zeros((len(samples), n_values))
         for round_ in range(MAX_ROUNDS + 1):
             say(f"certifying with the {backend.name} backend (round {round_ + 1})")
             start = time.perf_counter()
@@ -102,7 +105,7 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
             times["certify"] = times.get("certify", 0.0) + time.perf_counter() - start
             if cert.certified or round_ == MAX_ROUNDS:
                 break
-            samples, tightening = _refine(samples, tightening, cert)
+            samples, tightening = _refine(samples, tightening, cert, meta)
             say(f"re-solving on {len(samples)} grid points")
             nlp = build_nlp(problem, samples, kernels, tightening)
             solver = IpoptSolver.build(nlp, task.solver)
@@ -138,18 +141,18 @@ def _check(stats: SolveStats, task: TaskSpec) -> None:
         )
 
 
-def _refine(samples: np.ndarray, tightening: np.ndarray,
-            cert: Certificate) -> tuple[np.ndarray, np.ndarray]:
+def _refine(samples: np.ndarray, tightening: np.ndarray, cert: Certificate,
+            meta: CertificateMeta) -> tuple[np.ndarray, np.ndarray]:
     """The grid for the next round: instants of true violations, and interval midpoints
     where the enclosure over-estimates, with that constraint tightened by the excess."""
     new_s, new_t = [], []
     n = tightening.shape[1]
-    for s, _c, _v in cert.violations:
+    for s, *_ in cert.violations:
         new_s.append(s)
         new_t.append(np.zeros(n))
-    for a, b, c, excess in cert.overestimated:
+    for a, b, r, excess in cert.overestimated:
         row = np.zeros(n)
-        row[c] = excess * (1.0 + TIGHTEN_SLACK)
+        row[meta.component[r]] = excess * meta.scale[r] * (1.0 + TIGHTEN_SLACK)
         new_s.append(0.5 * (a + b))
         new_t.append(row)
     if not new_s:

@@ -135,6 +135,50 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
     return doc
 
 
+def box_document(plan_doc: dict[str, Any], box, problem, out_path: Path,
+                 plan_path: Path) -> dict[str, Any]:
+    """The plan document plus ``box`` (contract) and the inflation's certificate."""
+    doc = json.loads(json.dumps(plan_doc))  # deep copy of plain JSON
+    doc["kind"] = "box"
+    doc["created"] = datetime.now(UTC).isoformat(timespec="seconds")
+    # Paths in the plan were relative to the plan's folder: re-anchor them on the box's.
+    for section, key in (("robot", "urdf"), ("task", "file")):
+        p = Path(plan_doc[section][key])
+        p = p if p.is_absolute() else plan_path.resolve().parent / p
+        doc[section][key] = _relative(p, out_path.parent)
+    basis = problem.basis
+    lo, hi = box.bounds()
+    params = []
+    for tie, i in enumerate(box.spec.indices):
+        if i == 0:
+            continue  # the duration is not a control point; it is in inflate.parameters
+        j, k = divmod(i - 1, basis.n_free)
+        for c in np.flatnonzero(basis.expand[:, k]):
+            params.append({"joint": problem.joints[j], "index": int(c),
+                           "lower": float(lo[i]), "upper": float(hi[i]), "tie": tie})
+    doc["box"] = {"parameters": params}
+    check = box.check
+    doc["inflate"] = {
+        "delta": box.delta,
+        "weights": {"kind": box.spec.weights if isinstance(box.spec.weights, str)
+                    else "explicit", "lower": box.w_lower.tolist(),
+                    "upper": box.w_upper.tolist()},
+        "parameters": [{"label": lab, "x_index": int(i), "optimal": float(box.x_star[i]),
+                        "lower": float(lo[i]), "upper": float(hi[i])}
+                       for lab, i in zip(box.spec.labels, box.spec.indices, strict=True)],
+        "certificate": {"status": check.status, "backend": box.spec.backend,
+                        "pieces": check.pieces, "smallest_proven_margin": check.min_margin,
+                        "intervals": box.spec.intervals},
+        "counterexamples": box.counterexamples,
+        "larger_box": box.larger,
+        "history": box.history,
+        "seconds": round(box.seconds, 3),
+        "plan": _relative(plan_path, out_path.parent),
+    }
+    doc["certified"] = check.status == "certified"
+    return doc
+
+
 def validate_document(doc: dict[str, Any], where: str) -> None:
     """Check a document against the result schema; a SpecError names the bad field."""
     schema = load_schema("result")
@@ -146,23 +190,47 @@ def validate_document(doc: dict[str, Any], where: str) -> None:
                         "regenerate the file with motionspec")
 
 
+def _new_file_mode() -> int:
+    """The mode ``open()`` gives a new file (0o666 less the umask): ``mkstemp`` uses 0o600."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def atomic_write_text(path: str | Path, text: str, what: str = "file") -> None:
+    """Write ``text`` to ``path`` atomically: a temporary file in the same folder, renamed.
+
+    Readers never see half a file; on failure nothing is left behind (an existing file is
+    kept as it was). The file gets the usual permissions of a new file. A failure of the
+    file system (no such folder, not writable, disk full) is a :class:`SpecError`.
+    """
+    path = Path(path)
+    tmp: str | None = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            if hasattr(os, "fchmod"):
+                os.fchmod(fh.fileno(), _new_file_mode())
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as exc:
+        raise SpecError(str(path), f"cannot write the {what}: {exc.strerror or exc}",
+                        "check that the folder exists and is writable") from None
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+
+
 def write_json(doc: dict[str, Any], path: Path) -> None:
     """Validate, then write atomically: readers never see half a file."""
     doc = _finite(doc)
     validate_document(doc, str(path))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(doc, fh, indent=1)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    atomic_write_text(path, text, "result file")
 
 
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -173,13 +241,33 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return dict(pairs)
 
 
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999 reads as inf
+        raise ValueError(f"number {text[:24]} is out of range")
+    return value
+
+
+def _finite_int(text: str) -> int:
+    value = int(text)
+    try:
+        float(value)
+    except OverflowError:
+        raise ValueError(f"integer of {len(text)} digits is out of range") from None
+    return value
+
+
+def _constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
 def read_json(path: str | Path) -> dict[str, Any]:
     """Read and validate a result file (type and size checked before opening)."""
     raw = read_regular_file(path, what="result file", max_bytes=64 << 20)
     try:
         data = json.loads(decode_utf8(raw, str(path), "result file"),
-                          object_pairs_hook=_no_duplicates,
-                          parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+                          object_pairs_hook=_no_duplicates, parse_float=_finite_float,
+                          parse_int=_finite_int, parse_constant=_constant)
     except (ValueError, RecursionError) as exc:
         raise SpecError(str(path), f"not a valid result file: {exc}",
                         "pass a JSON file written by motionspec") from None

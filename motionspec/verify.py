@@ -12,9 +12,11 @@ URDF, independently of the enclosure code.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from motionspec import registry
@@ -26,6 +28,7 @@ from motionspec.constraints.joint_velocity import JointVelocity
 from motionspec.constraints.zmp import Zmp
 from motionspec.errors import Origin, SpecError
 from motionspec.motion import Motion
+from motionspec.sip.meta import CertificateMeta
 from motionspec.spec.model import FootSpec, TermSpec
 from motionspec.trajectory import BSplineBasis
 
@@ -63,6 +66,20 @@ class ResultProblem:
     @property
     def n_x(self) -> int:
         return len(self.x)
+
+    @cached_property
+    def point_function(self) -> ca.Function:
+        """``z -> (pointwise values, T * cost integrand)`` (see sip.nlp.pointwise_function)."""
+        from motionspec.sip.nlp import pointwise_function
+
+        return pointwise_function(self)
+
+    @cached_property
+    def certificate_function(self) -> tuple[ca.Function, CertificateMeta]:
+        """``z -> g`` (every pointwise term's certificate rows, ``g <= 0``) and their meta."""
+        from motionspec.sip.nlp import certificate_function
+
+        return certificate_function(self)
 
     @property
     def pointwise(self) -> tuple[Inequality, ...]:
@@ -161,7 +178,9 @@ def dense_check(motion: Motion, samples: int, chunk: int = 20000) -> DenseReport
         s = s_all[start:start + chunk]
         t = s * motion.duration
         q, qd, _ = motion.state(s)
-        tau, _, zmp = motion.dynamics_at(s)
+        tau, wrench, zmp = motion.dynamics_at(s)
+        # The ZMP exists only while the foot presses on the ground (Zmp's default 1 N).
+        update("contact", wrench[2:3], np.array([1.0]), np.array([np.inf]), ["fz"], t)
         for family, values, prefix in (("position", q, "q"), ("velocity", qd, "qd"),
                                        ("torque", tau, "tau")):
             idx = [k for k, j in enumerate(joints) if j in limits[family]]

@@ -36,3 +36,11 @@ inequalities:
   - {type: zmp}                     # inside the right sole rectangle
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}
+inflate:                            # `motionspec inflate plan.json -o box.json`
+  parameters:                       # the seed's six: third coefficient of the sagittal joints
+    - joints: [R_LAA_R_LFE_joint, R_LFE_R_KN_joint, R_KN_R_AFE_joint,
+               L_LAA_L_LFE_joint, L_LFE_L_KN_joint, L_KN_L_AFE_joint]
+      index: 2
+  weights: distance                 # distance to the first violation along each axis, per sign
+  backend: taylor
+  tolerance: 0.02                   # delta maximal to 2 %

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from motionspec.backends.grid import GridBackend
 from motionspec.backends.interval import IntervalBackend
 from motionspec.backends.taylor import TaylorBackend
-from motionspec.certify import certify, pointwise_meta
+from motionspec.certify import certify
 from motionspec.evaluate import state_values
 from motionspec.verify import verify
 
@@ -35,6 +35,16 @@ def setup(kick_plan):
 def _pointwise(problem, x, s):
     values = state_values(problem, x, s)
     return np.hstack([values[t.label] for t in problem.pointwise])
+
+
+def _rows(problem, x, s):
+    """Certificate rows g (what the backends enclose) at instants s, by float evaluation."""
+    duration, p_free = problem.split(x)
+    b = [problem.basis.basis_matrix(s, k) for k in range(3)]
+    z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
+                   np.full((len(s), 1), duration)]).T
+    fun, _ = problem.certificate_function
+    return np.asarray(fun.map(len(s))(z)).T
 
 
 def test_kick_plan_is_certified(kick_plan):
@@ -59,9 +69,12 @@ def test_verify_agrees_and_dense_sampling_finds_no_violation(kick_plan):
     assert dense.samples == 100_000
     assert all(n == 0 for n in dense.violations.values()), dense.violations
     assert all(m > 0 for m in dense.worst.values()), dense.worst
-    # The certified upper bound can only be above the sampled worst value.
-    for family, bound in cert.by_family().items():
-        assert bound >= -dense.worst[family] - 1e-12
+    # The certified upper bound can only be above the sampled worst value (same units:
+    # the ZMP is certified as moments, reported by sampling in metres).
+    bounds = cert.by_family()
+    for family in ("position", "velocity", "torque"):
+        assert bounds[family] >= -dense.worst[family] - 1e-12
+    assert bounds["contact"] >= -(dense.worst["contact"]) - 1e-9
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=FIXTURE_OK)
@@ -77,7 +90,7 @@ def test_point_enclosures_contain_samples(setup, span, a, width, scale, seed, ba
     s_hi = min(hi, s_lo + width * (hi - lo))
     enc = backends[backend].enclose(x, x, np.array([[s_lo, s_hi]]))
     s = np.concatenate([[s_lo, s_hi], rng.uniform(s_lo, s_hi, 60)])
-    values = _pointwise(problem, x, s)
+    values = _rows(problem, x, s)
     CHECKED["points"] += values.size
     assert np.all(values >= enc.lower[0]), (values.min(axis=0) - enc.lower[0]).min()
     assert np.all(values <= enc.upper[0]), (enc.upper[0] - values.max(axis=0)).min()
@@ -102,7 +115,7 @@ def test_box_enclosures_contain_samples(setup, span, a, radius, seed):
         x = x0.copy()
         x[moving] = rng.uniform(x_lo[moving], x_hi[moving])
         s = rng.uniform(s_lo, s_hi, 12)
-        values = _pointwise(problem, x, s)
+        values = _rows(problem, x, s)
         CHECKED["points"] += values.size
         assert np.all(values >= enc.lower[0]) and np.all(values <= enc.upper[0])
 
@@ -135,7 +148,7 @@ def test_a_limit_below_the_true_peak_is_a_violation(kick_plan, tmp_path):
     """Lower one torque limit under its sampled peak: verify must find the violation."""
     problem = kick_plan.result.problem
     x = np.asarray(kick_plan.doc["decision"]["x"])
-    comps, _, _, _ = pointwise_meta(problem)
+    comps = [c for t in problem.pointwise for c in t.components]
     s = np.linspace(0, 1, 4001)
     values = _pointwise(problem, x, s)
     c = int(np.argmax(np.abs(values[:, :12]).max(axis=0)))
@@ -149,7 +162,7 @@ def test_a_limit_below_the_true_peak_is_a_violation(kick_plan, tmp_path):
     assert not cert.certified
     assert dense.violations["torque"] > 0
     assert cert.violations, "a sampled violation must be reported as such"
-    assert any(abs(v_s - where) < 0.05 for v_s, _, _ in cert.violations)
+    assert any(abs(v_s - where) < 0.05 for v_s, *_ in cert.violations)
 
     # Just above the peak the bisection proves it again.
     high = tmp_path / "high.json"

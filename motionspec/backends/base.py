@@ -1,8 +1,9 @@
-"""The backend interface: bounds of every pointwise inequality over time intervals.
+"""The backend interface: bounds of every certificate row over time intervals.
 
 Given a box of the decision vector ``[x_lo, x_hi]`` (equal for a point) and time intervals
 ``[s_lo, s_hi]`` (each inside one knot span), a backend returns lower and upper bounds of
-each pointwise inequality value (torque, ZMP, ...) per interval. ``verified`` says whether
+each certificate row ``g`` (torque minus its limit, ZMP moments, ...; ``g <= 0`` is safe) per
+interval. ``verified`` says whether
 the bounds are rigorous enclosures (interval, taylor) or mere samples (grid).
 
 Backends are plugins registered under the ``motionspec.backends`` entry point group;
@@ -23,7 +24,7 @@ from motionspec.sip.problem import Problem
 
 @dataclass(frozen=True)
 class Enclosure:
-    """Per interval (rows) and component (columns): bounds of the pointwise values."""
+    """Per interval (rows) and certificate row (columns): bounds of ``g``."""
 
     intervals: np.ndarray  # (K, 2) normalised time
     lower: np.ndarray  # (K, n_comp)
@@ -57,19 +58,25 @@ class Backend:
 
     @property
     def n_components(self) -> int:
-        return sum(len(t.components) for t in self.problem.pointwise)
+        """Number of certificate rows ``g <= 0`` (see ``Inequality.certificate_rows``)."""
+        return len(self.problem.certificate_function[1].labels)
 
     def enclose(self, x_lo: np.ndarray, x_hi: np.ndarray, intervals: np.ndarray) -> Enclosure:
-        """Bounds of the pointwise values over each interval, for every X in the box."""
+        """Bounds of ``g`` over each interval, for every X in the box.
+
+        The box is one (n_x,) pair for all intervals, or one row per interval (K, n_x).
+        """
         intervals = np.asarray(intervals, dtype=float).reshape(-1, 2)
+        x_lo = tile(x_lo, len(intervals))
+        x_hi = tile(x_hi, len(intervals))
         lower = np.empty((len(intervals), self.n_components))
         upper = np.empty_like(lower)
         owner = np.array([span_of(self.problem, a, b) for a, b in intervals], dtype=int)
         for j in np.unique(owner):
             rows = np.flatnonzero(owner == j)
             u_lo, u_hi = local_time(self.problem, j, intervals[rows, 0], intervals[rows, 1])
-            lo, hi = self._enclose_span(self.bound(j, len(rows)), u_lo, u_hi,
-                                        np.asarray(x_lo), np.asarray(x_hi))
+            lo, hi = self._enclose_span(self.bound(j, len(rows)), u_lo, u_hi, x_lo[rows],
+                                        x_hi[rows])
             lower[rows], upper[rows] = lo, hi
         return Enclosure(intervals, lower, upper, self.verified)
 
@@ -96,8 +103,9 @@ class _Bound:
     def d2(self, lo, hi):
         return self._call(self._f.d2, lo, hi)
 
-    def jac_x(self, lo, hi):
-        return self._call(self._f.jac_x, lo, hi)
+    def jac_x(self, lo, hi, moving: tuple[int, ...] | None = None):
+        fun = self._f.jac_x if moving is None else self._f.jac_subset(moving)
+        return self._call(fun, lo, hi)
 
     def point(self, u, x):
         """Float values at local times ``u`` (1, n) for X columns ``x`` (n_x, n)."""
@@ -106,5 +114,6 @@ class _Bound:
 
 
 def tile(x: np.ndarray, n: int) -> np.ndarray:
-    """The decision vector repeated as ``n`` rows (one per box)."""
-    return np.broadcast_to(np.asarray(x, dtype=float), (n, len(x)))
+    """A decision vector repeated as ``n`` rows (one per box); rows are kept as they are."""
+    x = np.asarray(x, dtype=float)
+    return np.broadcast_to(x, (n, x.shape[-1]))

@@ -18,9 +18,9 @@ class GridBackend(Backend):
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         k = int(self.options.get("samples", 3))
-        x = 0.5 * (np.asarray(x_lo) + np.asarray(x_hi))
+        x = 0.5 * (x_lo + x_hi)  # (n, n_x), one box per interval
         ts = np.linspace(0.0, 1.0, k)
         u = (u_lo[:, None] + ts[None, :] * (u_hi - u_lo)[:, None]).ravel()
-        vals = np.asarray(fun.point(u[None, :], np.tile(x[:, None], len(u))))
+        vals = np.asarray(fun.point(u[None, :], np.repeat(x, k, axis=0).T))
         vals = vals.T.reshape(len(u_lo), k, -1)
         return vals.min(axis=1), vals.max(axis=1)

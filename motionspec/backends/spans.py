@@ -1,4 +1,4 @@
-"""The pointwise inequalities as functions of (u, X) on one knot span, for enclosures.
+"""The certificate rows ``g <= 0`` as functions of (u, X) on a knot span, for enclosures.
 
 On knot span ``j`` the trajectory is one polynomial in the local time ``u`` in [0, 1]
 (``s = s_lo + u h``), so every pointwise value is a branch-free SX expression of
@@ -10,14 +10,13 @@ straddle a knot: each enclosure is computed with the function of the span it lie
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from motionspec.interval import IntervalFunction
-from motionspec.sip.nlp import pointwise_function
 from motionspec.sip.problem import Problem
 
 
@@ -51,7 +50,7 @@ def span_state(problem: Problem, poly: ca.SX, u: ca.SX, x: ca.SX) -> ca.SX:
 
 @dataclass
 class SpanFunctions:
-    """Interval evaluators of the pointwise values on a span and their derivatives.
+    """Interval evaluators of the certificate rows on a span and their derivatives.
 
     Each takes inputs ``(u, X, poly)`` (boxes of shape (n, 1), (n, n_x) and the span's
     :func:`span_coefficients` as point intervals) and returns the values (``value``),
@@ -59,14 +58,15 @@ class SpanFunctions:
     """
 
     problem: Problem
+    _jac_cache: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def _symbols(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         u = ca.SX.sym("u")
         x = ca.SX.sym("X", self.problem.n_x)
         poly = ca.SX.sym("poly", len(span_coefficients(self.problem, 0)))
-        point = pointwise_function(self.problem)
-        values = point(span_state(self.problem, poly, u, x))[0]
+        certificate, _ = self.problem.certificate_function
+        values = certificate(span_state(self.problem, poly, u, x))
         return u, x, poly, values
 
     def _interval(self, name: str, expr_of) -> IntervalFunction:
@@ -91,6 +91,13 @@ class SpanFunctions:
     @cached_property
     def jac_x(self) -> IntervalFunction:
         return self._interval("jac_x", lambda u, x, v: ca.jacobian(v, x))
+
+    def jac_subset(self, moving: tuple[int, ...]) -> IntervalFunction:
+        """``dv/dX[moving]``: the mean-value form needs only the parameters that move."""
+        if moving not in self._jac_cache:
+            self._jac_cache[moving] = self._interval(
+                "jac_sub", lambda u, x, v: ca.jacobian(v, x[list(moving)]))
+        return self._jac_cache[moving]
 
     @cached_property
     def point(self) -> ca.Function:

@@ -4,6 +4,8 @@ natural extension, plus a monotonicity test.
 For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``:
 
 - first order (mean value): ``v(m, X_m) + v_u([u], [X]) [-r, r] + v_X([u], [X]) ([X] - X_m)``
+- centred in X only (box of X): ``T(X_m) + v_X([u], [X]) ([X] - X_m)`` with ``T(X_m)`` the
+  point-X enclosure below over the whole time interval
 - second order in time (point X): ``v(m) + v_u(m) [-r, r] + v_uu([u]) [0, r^2] / 2``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
@@ -57,30 +59,35 @@ class TaylorBackend(Backend):
         n = len(u_lo)
         order = int(self.options.get("order", 2))
         xl, xh = tile(x_lo, n), tile(x_hi, n)
-        point_x = bool(np.array_equal(x_lo, x_hi))
+        point_x = bool(np.array_equal(xl, xh))
         m = 0.5 * (u_lo + u_hi)
         r = np.nextafter(np.maximum(u_hi - m, m - u_lo), np.inf)[:, None]
         uc, ub = m[:, None], (u_lo[:, None], u_hi[:, None])
-        x_m = 0.5 * (np.asarray(x_lo) + np.asarray(x_hi))
-        xm = tile(x_m, n)
+        xm = 0.5 * (xl + xh)
 
         nat_lo, nat_hi = (a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
         v_m = [a[0] for a in fun.value([uc, xm], [uc, xm])]
         d1 = [a[0] for a in fun.d1([ub[0], xl], [ub[1], xh])]
         terms = [v_m, _mul_sym(d1[0], d1[1], r)]
         if not point_x:
-            jac_lo, jac_hi = (a[0] for a in fun.jac_x([ub[0], xl], [ub[1], xh]))
+            moving = tuple(int(i) for i in np.flatnonzero((xh != xl).any(axis=0)))
+            jac_lo, jac_hi = (a[0] for a in fun.jac_x([ub[0], xl], [ub[1], xh], moving))
             dx_lo, dx_hi = outward(xl - xm, xh - xm)
-            k = len(x_m)
+            k = len(moving)
             # Dense Jacobians come column-major: per box, index = comp + n_comp * column.
             jl = jac_lo.reshape(n, k, -1).transpose(0, 2, 1)
             jh = jac_hi.reshape(n, k, -1).transpose(0, 2, 1)
-            prod = _mul(jl, jh, dx_lo[:, None, :], dx_hi[:, None, :])
-            sums = [(prod[0][:, :, i], prod[1][:, :, i]) for i in range(k)
-                    if np.any(dx_hi[:, i] != dx_lo[:, i])]
-            terms += sums
+            dl, dh = dx_lo[:, moving], dx_hi[:, moving]
+            prod = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
+            x_terms = [(prod[0][:, :, i], prod[1][:, :, i]) for i in range(k)]
+            terms += x_terms
+            # Centred in X only: the tight point-X enclosure at X_m plus the X slope term.
+            at_mid = self._enclose_span(fun, u_lo, u_hi, xm, xm)
+            sp_lo, sp_hi = _add(at_mid, *x_terms)
         mv_lo, mv_hi = _add(*terms)
         lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
+        if not point_x:
+            lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
 
         if point_x:
             if order >= 2:

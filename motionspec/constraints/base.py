@@ -114,6 +114,19 @@ class LinearRows:
     interval: tuple[tuple[float, float], ...]
 
 
+@dataclass(frozen=True)
+class CertificateRows:
+    """``g <= 0`` rows of one term; ``component[r]`` is the value component row ``r`` guards
+    and ``scale[r]`` converts an excess of ``g`` into that component's unit (approximately,
+    for tightening the grid)."""
+
+    g: ca.SX
+    labels: tuple[str, ...]
+    component: tuple[int, ...]
+    scale: tuple[float, ...]
+    families: tuple[str, ...] | None = None  # default: the term's family for every row
+
+
 class Term:
     """Base of every plugin: built from its :class:`TermSpec` and the :class:`BuildContext`."""
 
@@ -146,6 +159,27 @@ class Inequality(Term):
     def state_values(self, state: State) -> ca.SX | None:
         """Values at one instant as a function of the state, or None if not pointwise."""
         return None
+
+    def certificate_rows(self, state: State) -> CertificateRows:
+        """Functions ``g(state) <= 0`` that together imply the bounds: what backends prove.
+
+        The default is ``value - upper`` and ``lower - value`` for every finite bound. A term
+        overrides it when an equivalent form encloses better (e.g. without a division).
+        """
+        values = self.state_values(state)
+        g, labels, comp, scale = [], [], [], []
+        for c, name in enumerate(self.components):
+            if np.isfinite(self.upper[c]):
+                g.append(values[c] - self.upper[c])
+                labels.append(f"{name} <= {self.upper[c]:.6g}")
+                comp.append(c)
+                scale.append(1.0)
+            if np.isfinite(self.lower[c]):
+                g.append(self.lower[c] - values[c])
+                labels.append(f"{name} >= {self.lower[c]:.6g}")
+                comp.append(c)
+                scale.append(1.0)
+        return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(comp), tuple(scale))
 
     def linear_rows(self, shrink: float = 0.0) -> LinearRows | None:
         """Exact linear rows on X implying the bound for all t, or None.

@@ -8,7 +8,8 @@ import casadi as ca
 import numpy as np
 
 from motionspec.constraints._schema import interval
-from motionspec.constraints.base import Inequality, State
+from motionspec.constraints.base import CertificateRows, Inequality, State
+from motionspec.dynamics import GRAVITY
 
 
 class Zmp(Inequality):
@@ -27,6 +28,7 @@ class Zmp(Inequality):
             "y": interval("length"),
             "axes": {"type": "array", "items": {"enum": ["x", "y"]}, "minItems": 1,
                      "uniqueItems": True},
+            "min_normal_force": {"type": "number", "exclusiveMinimum": 0, "x-unit": "force"},
         },
         "additionalProperties": False,
     }
@@ -42,3 +44,27 @@ class Zmp(Inequality):
 
     def state_values(self, state: State) -> ca.SX:
         return ca.vertcat(*[state.zmp["xy".index(a)] for a in self.axes])
+
+    def certificate_rows(self, state: State) -> CertificateRows:
+        """Division-free: ``x_lo fz <= -ny <= x_hi fz``, ``y_lo fz <= nx <= y_hi fz`` and
+        ``fz >= min_normal_force`` (N).
+
+        Equivalent to the ZMP bounds while the foot presses on the ground, and far tighter
+        under interval arithmetic than the ratio, whose enclosure explodes as soon as the
+        one of ``fz`` nears 0.
+        """
+        fz, nx, ny = state.wrench[2], state.wrench[3], state.wrench[4]
+        moment = {"x": -ny, "y": nx}
+        f_min = float(self.spec.params.get("min_normal_force", 1.0))
+        g, labels, comp, scale = [f_min - fz], [f"fz >= {f_min:g} N"], [0], [0.0]
+        # An excess in N m is about excess / weight in m: fz stays near the robot's weight.
+        weight = 1.0 / (sum(b.mass for b in self.ctx.dynamics.tree.bodies) * GRAVITY)
+        for c, axis in enumerate(self.axes):
+            g += [moment[axis] - self.upper[c] * fz, self.lower[c] * fz - moment[axis]]
+            labels += [f"zmp.{axis} <= {self.upper[c]:.6g} (as moment)",
+                       f"zmp.{axis} >= {self.lower[c]:.6g} (as moment)"]
+            comp += [c, c]
+            scale += [weight, weight]
+        families = ("contact",) + ("zmp",) * (len(g) - 1)
+        return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(comp), tuple(scale),
+                               families)

@@ -18,6 +18,7 @@ import numpy as np
 
 from motionspec.constraints.base import State
 from motionspec.sip.kernels import Kernels
+from motionspec.sip.meta import CertificateMeta
 from motionspec.sip.problem import Problem
 
 QUADRATURE_PER_SPAN = 4
@@ -72,6 +73,28 @@ def pointwise_function(problem: Problem) -> ca.Function:
         [ca.cse(ca.vertcat(*values)) if values else ca.SX(0, 1), ca.cse(duration * integrand)],
         ["z"], ["values", "cost"],
     )
+
+
+def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
+    """``z -> g``: every pointwise term's certificate rows (``g <= 0`` proves the bounds)."""
+    n = len(problem.joints)
+    z = ca.SX.sym("z", 3 * n + 1)
+    duration = z[3 * n]
+    state = State(problem.dynamics, z[:n], z[n:2 * n] / duration,
+                  z[2 * n:3 * n] / duration**2)
+    g, labels, fams, comp, scale = [], [], [], [], []
+    offset = 0
+    for term in problem.pointwise:
+        rows = term.certificate_rows(state)
+        g.append(rows.g)
+        labels += rows.labels
+        fams += list(rows.families or (term.family,) * len(rows.labels))
+        comp += [offset + c for c in rows.component]
+        scale += rows.scale
+        offset += len(term.components)
+    fun = ca.Function("certificate", [z], [ca.cse(ca.vertcat(*g)) if g else ca.SX(0, 1)],
+                      ["z"], ["g"])
+    return fun, CertificateMeta(tuple(labels), tuple(fams), tuple(comp), tuple(scale))
 
 
 def lift_matrix(problem: Problem, s: float) -> np.ndarray:

@@ -8,7 +8,9 @@ coefficient of planned joint ``j`` (rad).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
+import casadi as ca
 import numpy as np
 
 from motionspec import registry
@@ -16,6 +18,7 @@ from motionspec.constraints.base import BuildContext, Cost, Equality, Inequality
 from motionspec.dynamics import Dynamics
 from motionspec.errors import SpecError
 from motionspec.robot import RobotModel, load_robot_model
+from motionspec.sip.meta import CertificateMeta
 from motionspec.spec.model import TaskSpec, TermSpec
 from motionspec.trajectory import BSplineBasis
 
@@ -46,6 +49,20 @@ class Problem:
     @property
     def n_x(self) -> int:
         return self.ctx.n_x
+
+    @cached_property
+    def point_function(self) -> ca.Function:
+        """``z -> (pointwise values, T * cost integrand)`` (see sip.nlp.pointwise_function)."""
+        from motionspec.sip.nlp import pointwise_function
+
+        return pointwise_function(self)
+
+    @cached_property
+    def certificate_function(self) -> tuple[ca.Function, CertificateMeta]:
+        """``z -> g`` (every pointwise term's certificate rows, ``g <= 0``) and their meta."""
+        from motionspec.sip.nlp import certificate_function
+
+        return certificate_function(self)
 
     @property
     def pointwise(self) -> tuple[Inequality, ...]:

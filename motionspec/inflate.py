@@ -1,0 +1,359 @@
+"""inflate(plan) -> FeasibleBox: the largest certified box X* + delta [-W-, W+] of safe motions.
+
+Every motion in the box satisfies every inequality for every t: the box is accepted only
+when a verified backend proves it, by branch and bound over (box of X) x (time interval):
+time intervals are bisected first (cheap), then the box itself along its widest weighted
+side. A sampled point of a sub-box past a limit is a counterexample: no larger box can be
+safe, so delta is bounded by the smallest delta whose box contains it (the seed's rule).
+
+delta is then found by bisection between the largest certified value and the smallest
+value refuted or left unproven, to a relative tolerance; the best certified delta is never
+lost, and a time budget stops the search with what is proven so far.
+
+Weights ``W`` (per moving parameter, each sign separately):
+
+- ``distance``: the distance from X* to the first violation along each axis (the seed's),
+- ``uniform``: 1 for every parameter (rad, or s for the duration),
+- ``linearized``: the maximum-volume box inside the feasible set linearised at X* (cvxpy),
+- explicit ``{lower: [...], upper: [...]}`` or ``{values: [...]}``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import jsonschema
+import numpy as np
+
+from motionspec import registry
+from motionspec.backends.base import Backend
+from motionspec.certify import certify, linear_excess
+from motionspec.errors import Origin, SpecError
+from motionspec.evaluate import margins
+from motionspec.sip.problem import Problem
+
+SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "parameters": {
+            "type": "array", "minItems": 1,
+            "items": {
+                "type": "object",
+                "properties": {
+                    "joints": {"type": "array", "items": {"type": "string"}, "minItems": 1},
+                    "index": {"oneOf": [{"type": "integer", "minimum": 0},
+                                        {"type": "array", "items": {"type": "integer",
+                                                                    "minimum": 0}}]},
+                    "duration": {"const": True},
+                },
+                "additionalProperties": False,
+            },
+        },
+        "weights": {"oneOf": [
+            {"enum": ["distance", "uniform", "linearized"]},
+            {"type": "object", "properties": {
+                "values": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}},
+                "lower": {"type": "array", "items": {"type": "number", "minimum": 0}},
+                "upper": {"type": "array", "items": {"type": "number", "minimum": 0}}},
+             "additionalProperties": False},
+        ]},
+        "backend": {"enum": ["interval", "taylor"]},
+        "tolerance": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
+        "intervals": {"type": "integer", "minimum": 4},
+        "seconds": {"type": "number", "exclusiveMinimum": 0},
+        "max_pieces": {"type": "integer", "minimum": 1},
+    },
+    "required": ["parameters"],
+    "additionalProperties": False,
+}
+
+
+@dataclass(frozen=True)
+class InflateSpec:
+    """The task's ``inflate:`` section, resolved to indices of X."""
+
+    indices: tuple[int, ...]
+    labels: tuple[str, ...]
+    weights: Any = "distance"
+    backend: str = "taylor"
+    tolerance: float = 0.02
+    intervals: int = 100
+    seconds: float = 300.0
+    max_pieces: int = 4_000
+
+
+def inflate_spec(problem: Problem) -> InflateSpec:
+    """Parse and check ``inflate:`` of the task (errors name the task file and field)."""
+    task = problem.task
+    raw = task.raw.get("inflate")
+    where = str(task.file)
+    if raw is None:
+        raise SpecError(Origin(where, None, "inflate"), "the task has no inflate section",
+                        "add inflate: {parameters: [{joints: [...], index: 2}]}")
+    error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(SCHEMA)
+                                             .iter_errors(raw))
+    if error is not None:
+        path = ".".join(["inflate", *(str(p) for p in error.absolute_path)])
+        raise SpecError(Origin(where, None, path), error.message,
+                        "see motionspec/inflate.py SCHEMA for the allowed keys")
+    groups = task.robot.groups
+    n_free = problem.basis.n_free
+    indices, labels = [], []
+    for k, item in enumerate(raw["parameters"]):
+        if item.get("duration"):
+            indices.append(0)
+            labels.append("T")
+            continue
+        if "joints" not in item or "index" not in item:
+            raise SpecError(Origin(where, None, f"inflate.parameters[{k}]"),
+                            "needs joints and index (or duration: true)",
+                            "e.g. {joints: [legs], index: 2}")
+        names: list[str] = []
+        for name in item["joints"]:
+            names.extend(groups.get(name, (name,)))
+        idx = item["index"] if isinstance(item["index"], list) else [item["index"]]
+        for name in names:
+            if name not in problem.joints:
+                raise SpecError(Origin(where, None, f"inflate.parameters[{k}].joints"),
+                                f"{name!r} is not a planned joint",
+                                f"use one of {', '.join(problem.joints)}")
+            for i in idx:
+                if i >= n_free:
+                    raise SpecError(Origin(where, None, f"inflate.parameters[{k}].index"),
+                                    f"index {i} is past the {n_free} free coefficients",
+                                    f"use 0 .. {n_free - 1}")
+                indices.append(1 + problem.joints.index(name) * n_free + i)
+                labels.append(f"{name}[{i}]")
+    if len(set(indices)) != len(indices):
+        raise SpecError(Origin(where, None, "inflate.parameters"), "a parameter is listed twice",
+                        "list each joint/index once")
+    opts = {k: raw[k] for k in ("weights", "backend", "tolerance", "intervals", "seconds",
+                                "max_pieces") if k in raw}
+    return InflateSpec(tuple(indices), tuple(labels), **opts)
+
+
+@dataclass
+class BoxCheck:
+    """Outcome of one box: certified, refuted by a counterexample, or undecided."""
+
+    # "certified"; "counterexample" (a sampled motion of the box violates a limit); "hull"
+    # (the position/velocity hull rows fail at a corner); "undecided" (budget spent).
+    status: str
+    pieces: int
+    min_margin: float | None  # smallest proven margin (-largest upper bound) if certified
+    counterexample: dict | None = None
+
+
+def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
+              spec: InflateSpec, weights: np.ndarray, deadline: float) -> BoxCheck:
+    """Prove the box, or find a counterexample, by branch and bound over pieces."""
+    moving = np.asarray(spec.indices)
+    # Hull rows are linear in X: their maximum over the box is at a corner, and no split
+    # helps. Past their bound the box cannot be certified (the hull is only sufficient).
+    lin = linear_excess(problem, x_lo, x_hi)
+    lin_bad = [f for f, v in lin.items() if v > 0]
+    if lin_bad:
+        corner = _worst_linear_corner(problem, x_lo, x_hi, lin_bad[0])
+        return BoxCheck("hull", 0, None, {
+            "x": (corner if corner is not None else x_hi)[moving].tolist(), "s": None,
+            "component": f"{lin_bad[0]} limits (B-spline convex hull)", "excess": None})
+    split = np.zeros(len(x_lo))
+    split[moving] = weights
+    cert = certify(problem, x_lo, x_hi, backend, intervals=spec.intervals, max_depth=40,
+                   split_box=split, max_pieces=spec.max_pieces, deadline=deadline)
+    if cert.violations:
+        s, c, v, x = max(cert.violations, key=lambda item: item[2])
+        return BoxCheck("counterexample", cert.enclosures, None, {
+            "s": s, "component": cert.components[c], "excess": v, "x": x[moving].tolist()})
+    if not cert.certified:
+        return BoxCheck("undecided", cert.enclosures, None)
+    return BoxCheck("certified", cert.enclosures, -max(cert.by_family().values()))
+
+
+def _worst_linear_corner(problem, lo, hi, family) -> np.ndarray | None:
+    for term in problem.linear:
+        if term.family != family:
+            continue
+        rows = term.linear_rows()
+        r = int(np.argmax(np.maximum(rows.A * lo, rows.A * hi).sum(axis=1) - rows.upper))
+        corner = np.where(rows.A[r] > 0, hi, lo)
+        if rows.A[r] @ corner > rows.upper[r]:
+            return corner
+    return None
+
+
+def _feasible_point(problem: Problem, x: np.ndarray, samples: np.ndarray) -> bool:
+    """Sampled check of one motion (pointwise) plus the exact hull rows."""
+    m = margins(problem, x, samples)
+    if any(v < 0 for f, v in m.worst.items() if f not in ("position", "velocity")):
+        return False
+    return all(v <= 0 for v in linear_excess(problem, x, x).values())
+
+
+def distance_weights(problem: Problem, x_star: np.ndarray, indices, limit: float = 1.0,
+                     steps: int = 18) -> tuple[np.ndarray, np.ndarray]:
+    """Distance from X* to the first sampled violation along each axis, each sign."""
+    samples = np.linspace(0.0, 1.0, 401)
+    out = np.zeros((2, len(indices)))
+    for side, sign in enumerate((-1.0, 1.0)):
+        for k, i in enumerate(indices):
+            lo, hi = 0.0, limit
+            e = np.zeros_like(x_star)
+            e[i] = sign
+            if _feasible_point(problem, x_star + hi * e, samples):
+                out[side, k] = hi
+                continue
+            for _ in range(steps):
+                mid = 0.5 * (lo + hi)
+                if _feasible_point(problem, x_star + mid * e, samples):
+                    lo = mid
+                else:
+                    hi = mid
+            out[side, k] = hi
+    return out[0], out[1]
+
+
+def linearized_weights(problem: Problem, x_star: np.ndarray,
+                       indices) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum-volume box inside the feasible set linearised at X* (sampled Jacobians)."""
+    import casadi as ca
+    import cvxpy as cp
+
+    from motionspec.sip.nlp import lift_matrix
+
+    s = np.linspace(0.0, 1.0, 201)
+    point = problem.point_function
+    z = ca.SX.sym("z", point.size1_in(0))
+    jac = ca.Function("j", [z], [ca.jacobian(point(z)[0], z)])
+    lower = np.concatenate([t.lower for t in problem.pointwise])
+    upper = np.concatenate([t.upper for t in problem.pointwise])
+    rows, rhs = [], []
+    idx = list(indices)
+    for si in s:
+        d = lift_matrix(problem, si)
+        v = np.asarray(point(d @ x_star)[0]).ravel()
+        j = np.asarray(jac(d @ x_star)) @ d[:, idx]
+        rows += [j, -j]
+        rhs += [upper - v, v - lower]
+    for term in problem.linear:
+        lr = term.linear_rows()
+        rows.append(lr.A[:, idx])
+        rhs.append(lr.upper - lr.A @ x_star)
+    a = np.vstack(rows)
+    b = np.concatenate(rhs)
+    wm, wp = cp.Variable(len(idx), nonneg=True), cp.Variable(len(idx), nonneg=True)
+    ap, an = np.maximum(a, 0), np.maximum(-a, 0)
+    prob = cp.Problem(cp.Maximize(cp.sum(cp.log(wm + wp))),
+                      [ap @ wp + an @ wm <= np.maximum(b, 0), wm <= 1, wp <= 1])
+    prob.solve()
+    if wm.value is None:
+        raise SpecError("inflate.weights", "the linearised box problem has no solution",
+                        "use weights: distance")
+    return np.maximum(wm.value, 1e-9), np.maximum(wp.value, 1e-9)
+
+
+@dataclass
+class FeasibleBox:
+    """A certified box of motions around X*."""
+
+    x_star: np.ndarray
+    spec: InflateSpec
+    w_lower: np.ndarray
+    w_upper: np.ndarray
+    delta: float
+    check: BoxCheck
+    larger: dict
+    counterexamples: list[dict] = field(default_factory=list)
+    history: list[dict] = field(default_factory=list)
+    seconds: float = 0.0
+
+    def bounds(self, delta: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Full X bounds of the box at ``delta`` (default: the certified one)."""
+        d = self.delta if delta is None else delta
+        lo, hi = self.x_star.copy(), self.x_star.copy()
+        idx = list(self.spec.indices)
+        lo[idx] -= d * self.w_lower
+        hi[idx] += d * self.w_upper
+        return lo, hi
+
+
+def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = None,
+            progress: Callable[[str], None] | None = None) -> FeasibleBox:
+    """Find the largest certified delta for the task's inflate section."""
+    say = progress or (lambda _m: None)
+    start = time.perf_counter()
+    spec = spec or inflate_spec(problem)
+    deadline = start + spec.seconds
+    backend = registry.backends().get(spec.backend)(problem, problem.task.backend.options)
+    idx = np.asarray(spec.indices)
+    say("weights")
+    if spec.weights == "distance":
+        w_lo, w_hi = distance_weights(problem, x_star, idx)
+        d_hi = 1.0  # at delta = 1 the box reaches a sampled violation along some axis
+    elif spec.weights == "uniform":
+        w_lo = w_hi = np.ones(len(idx))
+        d_hi = None
+    elif spec.weights == "linearized":
+        w_lo, w_hi = linearized_weights(problem, x_star, idx)
+        d_hi = None
+    else:
+        w = spec.weights
+        w_lo = np.asarray(w.get("lower", w.get("values")), dtype=float)
+        w_hi = np.asarray(w.get("upper", w.get("values")), dtype=float)
+        if w_lo.shape != (len(idx),) or w_hi.shape != (len(idx),):
+            raise SpecError("inflate.weights", f"needs {len(idx)} values, one per parameter",
+                            f"parameters: {', '.join(spec.labels)}")
+        d_hi = None
+    w_lo = np.where(w_lo > 0, w_lo, 1e-12)
+    w_hi = np.where(w_hi > 0, w_hi, 1e-12)
+    weights = 0.5 * (w_lo + w_hi)
+
+    def box(d: float) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = x_star.copy(), x_star.copy()
+        lo[idx] -= d * w_lo
+        hi[idx] += d * w_hi
+        return lo, hi
+
+    def test(d: float) -> BoxCheck:
+        t0 = time.perf_counter()
+        result = check_box(problem, *box(d), backend, spec, weights, deadline)
+        history.append({"delta": d, "status": result.status, "pieces": result.pieces,
+                        "seconds": round(time.perf_counter() - t0, 3)})
+        say(f"delta {d:.4g}: {result.status} ({result.pieces} pieces)")
+        return result
+
+    history: list[dict] = []
+    counterexamples: list[dict] = []
+    best, best_check = 0.0, BoxCheck("certified", 0, None)
+    # Grow from a small box to bracket delta: large undecided boxes are the costly ones.
+    limit = d_hi if d_hi is not None else np.inf
+    d, d_hi = (limit / 64 if np.isfinite(limit) else 0.01), None
+    while time.perf_counter() < deadline and d < limit:
+        r = test(d)
+        if r.status != "certified":
+            d_hi = d
+            if r.counterexample:
+                counterexamples.append(r.counterexample | {"delta": d})
+            break
+        best, best_check, d = d, r, 2 * d
+    d_hi = d_hi if d_hi is not None else min(d, limit)
+    while d_hi - best > spec.tolerance * max(best, 1e-12) and time.perf_counter() < deadline:
+        d = 0.5 * (best + d_hi)
+        r = test(d)
+        if r.status == "certified":
+            best, best_check = d, r
+        else:
+            if r.counterexample:
+                counterexamples.append(r.counterexample | {"delta": d})
+                z = np.asarray(r.counterexample["x"]) - x_star[idx]
+                d_z = float(np.max(np.where(z < 0, -z / w_lo, z / w_hi)))
+                d = min(d, d_z) if d_z > best else d
+            d_hi = d
+    # Maximality: a box 5% larger in delta is refuted or not certifiable.
+    r = test(1.05 * best) if best > 0 else BoxCheck("undecided", 0, None)
+    larger = {"delta": 1.05 * best, "status": r.status, "counterexample": r.counterexample}
+    return FeasibleBox(x_star, spec, w_lo, w_hi, best, best_check, larger, counterexamples,
+                       history, time.perf_counter() - start)
