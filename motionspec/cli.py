@@ -89,7 +89,7 @@ def _margin_table(title: str, margins: dict[str, Any], units: dict[str, str]) ->
     return table
 
 
-UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m"}
+UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m", "contact": "N"}
 # Certificates prove the ZMP bounds as moments about the sole's bounds (no division by fz).
 CERT_UNITS = UNITS | {"zmp": "N m", "contact": "N"}
 
@@ -243,6 +243,9 @@ def verify(
                                          min=2, max=10_000_000)] = 100_000,
     intervals: Annotated[int, typer.Option(help="initial time intervals", min=1,
                                            max=100_000)] = 100,
+    box_motions: Annotated[int, typer.Option(
+        help="for a box: random motions of the box to sample densely (plus its corners)",
+        min=0, max=100_000)] = 200,
 ) -> None:
     """Re-compute the certificate from the result file alone, and sample the motion densely.
 

@@ -7,7 +7,7 @@ trajectory is evaluated with scipy's B-splines from the stored knots and control
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -92,6 +92,16 @@ class Motion:
         dynamics = Dynamics.build(reduced, frame, joints)
         splines = tuple(BSpline(knots, row, degree) for row in ctrl)
         return Motion(doc, joints, float(traj["duration"]), splines, dynamics)
+
+    def with_trajectory(self, duration: float, control_points: np.ndarray) -> Motion:
+        """The same robot playing other control points (same knots and degree)."""
+        traj = self.doc["trajectory"]
+        knots = np.asarray(traj["knots"], dtype=float)
+        splines = tuple(BSpline(knots, row, int(traj["degree"]))
+                        for row in np.asarray(control_points, dtype=float))
+        doc = dict(self.doc, trajectory=dict(traj, duration=float(duration),
+                                             control_points=np.asarray(control_points).tolist()))
+        return replace(self, doc=doc, duration=float(duration), splines=splines)
 
     def state(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, qd, qdd)`` (rad, rad/s, rad/s^2), each (n_joints, len(s)), at s = t / T."""

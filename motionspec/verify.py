@@ -194,9 +194,62 @@ def dense_check(motion: Motion, samples: int, chunk: int = 20000) -> DenseReport
     return DenseReport(samples, worst, where, count)
 
 
+def box_bounds(doc: dict, problem: ResultProblem, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """X bounds of a result's ``box`` (control points -> free coefficients, ties checked)."""
+    x_lo, x_hi = problem.x.copy(), problem.x.copy()
+    basis, joints = problem.basis, problem.joints
+    for k, item in enumerate(doc["box"]["parameters"]):
+        where = f"box.parameters[{k}]"
+        if item["joint"] not in joints or not 0 <= item["index"] < basis.n_ctrl:
+            raise _bad(path, where, "names no control point of trajectory")
+        free = int(np.argmax(basis.expand[item["index"]]))
+        i = 1 + joints.index(item["joint"]) * basis.n_free + free
+        lo, hi = float(item["lower"]), float(item["upper"])
+        if not lo <= problem.x[i] <= hi:
+            raise _bad(path, where, "the box does not contain the motion it was built around")
+        if x_lo[i] != problem.x[i] and (x_lo[i], x_hi[i]) != (lo, hi):
+            raise _bad(path, where, "tied control points disagree on their bounds")
+        x_lo[i], x_hi[i] = lo, hi
+    return x_lo, x_hi
+
+
+def sample_box(motion: Motion, problem: ResultProblem, x_lo: np.ndarray, x_hi: np.ndarray,
+               motions: int, samples: int, seed: int = 0) -> DenseReport:
+    """Dense sampling of random motions in the box and of all its corners (up to 2^10)."""
+    rng = np.random.default_rng(seed)
+    moving = np.flatnonzero(x_hi > x_lo)
+    xs = [x_lo + rng.uniform(size=len(x_lo)) * (x_hi - x_lo) for _ in range(motions)]
+    if len(moving) <= 10:
+        for corner in range(2 ** len(moving)):
+            x = problem.x.copy()
+            bits = (corner >> np.arange(len(moving))) & 1
+            x[moving] = np.where(bits, x_hi[moving], x_lo[moving])
+            xs.append(x)
+    total: DenseReport | None = None
+    basis, n = problem.basis, len(problem.joints)
+    for x in xs:
+        ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
+        report = dense_check(motion.with_trajectory(float(x[0]), ctrl), samples)
+        if total is None:
+            total = report
+            continue
+        for f, m in report.worst.items():
+            if m < total.worst[f]:
+                total.worst[f], total.where[f] = m, report.where[f]
+            total.violations[f] += report.violations[f]
+    assert total is not None
+    total.samples = samples * len(xs)
+    return total
+
+
 def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
-           intervals: int = 100) -> tuple[Certificate, DenseReport]:
-    """The certificate recomputed from the file, and the dense sampling report."""
+           intervals: int = 100, box_motions: int = 200,
+           box_samples: int = 2_000) -> tuple[Certificate, DenseReport]:
+    """The certificate recomputed from the file, and the dense sampling report.
+
+    For a result with a ``box``, the certificate covers every motion of the box, and the
+    sampling covers ``box_motions`` random motions of it and its corners.
+    """
     motion = Motion.from_file(path)
     problem = problem_from_result(motion, str(path))
     backends = registry.backends()
@@ -207,5 +260,11 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
     if not cls.verified:
         raise SpecError("--backend", f"{backend!r} samples, it cannot certify",
                         "use interval or taylor")
+    if motion.doc["kind"] == "box":
+        x_lo, x_hi = box_bounds(motion.doc, problem, str(path))
+        split = np.where(x_hi > x_lo, x_hi - x_lo, 0.0)
+        cert = certify(problem, x_lo, x_hi, cls(problem), intervals=intervals, max_depth=40,
+                       split_box=split, max_pieces=50_000)
+        return cert, sample_box(motion, problem, x_lo, x_hi, box_motions, box_samples)
     cert = certify(problem, problem.x, problem.x, cls(problem), intervals=intervals)
     return cert, dense_check(motion, samples)

@@ -517,7 +517,7 @@ def sin(lo: Array, hi: Array) -> Interval:
     s2 = np.sin(hi)
     tlo, thi = _phase_bounds(lo, hi, _INV_2PI)
     rlo = np.where(_contains(tlo, thi, 0.75), -1.0, down_libm(np.minimum(s1, s2)))
-    rhi = np.where(_contains(tlo, thi, 5.25) & False, 1.0, up_libm(np.maximum(s1, s2)))
+    rhi = np.where(_contains(tlo, thi, 0.25), 1.0, up_libm(np.maximum(s1, s2)))
     return np.maximum(rlo, -1.0), np.minimum(rhi, 1.0)
 
 
