@@ -173,21 +173,9 @@ def plan(
 
 def _task_of(doc: dict, path: Path):
     """The task a result was planned from, checked against the hash the result recorded."""
-    import hashlib
+    from motionspec.result import task_of
 
-    from motionspec.spec import load_task
-
-    task_file = Path(doc["task"]["file"])
-    if not task_file.is_absolute():
-        task_file = path.resolve().parent / task_file
-    if not task_file.is_file():
-        raise SpecError(str(path), f"task.file: {task_file} not found",
-                        "keep the task file where it was planned")
-    digest = hashlib.sha256(task_file.read_bytes()).hexdigest()
-    if digest != doc["task"]["sha256"]:
-        raise SpecError(str(path), f"task.file: {task_file} changed since it was planned",
-                        "re-run motionspec plan")
-    return load_task(task_file)
+    return task_of(doc, path)
 
 
 @app.command()

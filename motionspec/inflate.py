@@ -160,6 +160,9 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
         return BoxCheck("hull", 0, None, {
             "x": (corner if corner is not None else x_hi)[moving].tolist(), "s": None,
             "component": f"{lin_bad[0]} limits (B-spline convex hull)", "excess": None})
+    sampled = _sampled_counterexample(problem, x_lo, x_hi, moving)
+    if sampled is not None:
+        return BoxCheck("counterexample", 0, None, sampled)
     split = np.zeros(len(x_lo))
     split[moving] = weights
     cert = certify(problem, x_lo, x_hi, backend, intervals=spec.intervals, max_depth=40,
@@ -171,6 +174,34 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
     if not cert.certified:
         return BoxCheck("undecided", cert.enclosures, None)
     return BoxCheck("certified", cert.enclosures, -max(cert.by_family().values()))
+
+
+def _sampled_counterexample(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray,
+                            moving: np.ndarray, samples: int = 401,
+                            corners: int = 64) -> dict | None:
+    """A motion of the box (a corner or the centre) that violates a pointwise limit at a
+    sampled instant: float evaluations refute a too-large box long before branch and bound
+    would run out of pieces."""
+    rng = np.random.default_rng(0)
+    k = len(moving)
+    if 2**k <= corners:
+        bits = (np.arange(2**k)[:, None] >> np.arange(k)) & 1
+    else:
+        bits = rng.integers(0, 2, size=(corners, k))
+    s = np.linspace(0.0, 1.0, samples)
+    candidates = [0.5 * (x_lo + x_hi)]
+    for row in bits:
+        x = 0.5 * (x_lo + x_hi)
+        x[moving] = np.where(row, x_hi[moving], x_lo[moving])
+        candidates.append(x)
+    for x in candidates:
+        m = margins(problem, x, s)
+        for family, worst in m.worst.items():
+            if family not in ("position", "velocity") and worst < 0:
+                comp, at = m.where[family]
+                return {"x": x[moving].tolist(), "s": at, "component": comp,
+                        "excess": -worst}
+    return None
 
 
 def _worst_linear_corner(problem, lo, hi, family) -> np.ndarray | None:

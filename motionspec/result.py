@@ -281,3 +281,25 @@ def urdf_of(doc: dict[str, Any], path: str | Path) -> Path:
     """The URDF a result names, resolved against the result file's folder."""
     urdf = Path(doc["robot"]["urdf"])
     return urdf if urdf.is_absolute() else (Path(path).resolve().parent / urdf)
+
+
+def task_of(doc: dict[str, Any], path: str | Path):
+    """The task a result was planned from (``task.file``, relative to the result's folder),
+    checked against the sha256 the result recorded: a changed task would silently give
+    another problem than the one the result (and its certificate) describes."""
+    import hashlib
+
+    from motionspec.spec import load_task
+
+    path = Path(path)
+    task_file = Path(doc["task"]["file"])
+    if not task_file.is_absolute():
+        task_file = path.resolve().parent / task_file
+    if not task_file.is_file():
+        raise SpecError(str(path), f"task.file: {task_file} not found",
+                        "keep the task file where it was planned")
+    digest = hashlib.sha256(task_file.read_bytes()).hexdigest()
+    if digest != doc["task"]["sha256"]:
+        raise SpecError(str(path), f"task.file: {task_file} changed since it was planned",
+                        "re-run motionspec plan")
+    return load_task(task_file)

@@ -1,10 +1,14 @@
 """Interval evaluation of a CasADi SX ``Function`` by interpreting its instruction tape.
 
 :class:`IntervalFunction` compiles the tape of an SX function once (``n_instructions``,
-``instruction_id``, ``instruction_input``, ``instruction_output``, ``instruction_constant``,
-``sz_w``) into a list of steps, and then evaluates it over MANY boxes per call: every work slot
-holds two numpy arrays, the lower and upper bounds of that intermediate value in every box, so
-the per-call cost is one pass over the tape with numpy work over the box dimension.
+``instruction_id``, ``instruction_input``, ``instruction_output``, ``instruction_constant``;
+the tape reuses its ``sz_w`` work slots, so it is first renamed into single-assignment
+values) and then evaluates it over MANY boxes per call: every value is a row of two work
+arrays (lower and upper bounds, one column per box). The values are scheduled by level (the
+longest path from the inputs), and the instructions of one level that share an operation run
+as one numpy call on a (members x boxes) block, so the Python overhead is per (level,
+operation), not per instruction or per box: a 6-link planar RNEA torque-plus-Jacobian tape of
+1,600 instructions runs in ~125 numpy batches.
 
 Why hand-written
 ----------------
@@ -38,7 +42,8 @@ See :mod:`motionspec.interval.arith` for the rules of each operation.
 Usage notes for callers
 -----------------------
 * CasADi does no common-subexpression elimination by default; apply it before building the
-  function (it also tightens the enclosure where duplicated sub-trees meet)::
+  function (fewer instructions, and a product of two copies of one sub-expression becomes a
+  square, which encloses tighter)::
 
       outs = casadi.cse(outs)
       F = IntervalFunction(casadi.Function("g", ins, outs))
@@ -49,7 +54,8 @@ Usage notes for callers
 * The engine evaluates the natural interval extension; mean-value and Taylor forms are built
   by calling it on Jacobian functions (``casadi.jacobian``, ``casadi.jtimes``), which are SX
   functions like any other.
-* Batch many boxes per call: the interpretive overhead is per instruction, not per box.
+* Batch many boxes per call (hundreds to thousands): the overhead is per batch of
+  instructions, not per box. Not for point evaluation: CasADi does that.
 """
 
 from __future__ import annotations
@@ -394,6 +400,15 @@ class IntervalFunction:
         fn = _BINARY[op]
         return fn, operands, None, fn
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_local"]  # per-thread work arrays: not state, and not picklable
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
     # ------------------------------------------------------------------ properties
 
     @property
@@ -476,12 +491,14 @@ class IntervalFunction:
         return steps
 
     def _buffers(self, m: int) -> tuple[Array, Array]:
-        """Work arrays for ``m`` boxes, kept per thread and reused: fresh multi-megabyte
-        arrays cost page faults on every call (measured: 40% of the time at 1,000 boxes)."""
-        width = max(m, self._chunk)
+        """Work arrays for ``m`` boxes. Chunk-sized ones are kept per thread and reused:
+        fresh multi-megabyte arrays cost page faults on every call (measured: 40% of the
+        time at 1,000 boxes). Larger ones (only :meth:`trace` asks) are not kept."""
+        if m > self._chunk:
+            return np.empty((self._n_rows, m)), np.empty((self._n_rows, m))
         bufs = getattr(self._local, "buffers", None)
-        if bufs is None or bufs[0].shape[1] < width:
-            bufs = (np.empty((self._n_rows, width)), np.empty((self._n_rows, width)))
+        if bufs is None:
+            bufs = (np.empty((self._n_rows, self._chunk)), np.empty((self._n_rows, self._chunk)))
             self._local.buffers = bufs
         return bufs[0][:, :m], bufs[1][:, :m]
 

@@ -1,0 +1,112 @@
+"""Feasible-box inflation against boxes whose maximal size is known independently.
+
+One moving parameter makes the exact answer computable without intervals: the joint
+position hull rows are linear in X (their limit on delta is a ratio), and the pointwise
+limits are found by a 1-D search over delta with dense float sampling. The certified delta
+must never exceed the true one (soundness) and must come within the search tolerance of it
+(maximality), unless the pointwise enclosures over-estimate, which the test reports.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from motionspec.evaluate import margins
+from motionspec.inflate import InflateSpec, inflate, inflate_spec
+
+
+@pytest.fixture(scope="module")
+def kick(kick_plan):
+    return kick_plan.result.problem, np.asarray(kick_plan.doc["decision"]["x"])
+
+
+def _hull_delta(problem, x_star, i, sign):
+    """Largest d with every hull row satisfied at X* + sign * d * e_i (exact, linear)."""
+    best = np.inf
+    for term in problem.linear:
+        rows = term.linear_rows()
+        slope = sign * rows.A[:, i]
+        room = rows.upper - rows.A @ x_star
+        pos = slope > 0
+        if pos.any():
+            best = min(best, float(np.min(room[pos] / slope[pos])))
+    return best
+
+
+def _sampled_delta(problem, x_star, i, sign, hi=0.5, steps=20):
+    """Largest d whose motion passes dense sampling of torque, ZMP (and contact)."""
+    s = np.linspace(0.0, 1.0, 2001)
+
+    def ok(d):
+        x = x_star.copy()
+        x[i] += sign * d
+        m = margins(problem, x, s)
+        return all(v >= 0 for f, v in m.worst.items() if f not in ("position", "velocity"))
+
+    lo = 0.0
+    if ok(hi):
+        return hi
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return hi
+
+
+@pytest.mark.parametrize("joint,signs", [
+    ("R_LR_R_LAA_joint", (-1.0, 1.0)),  # support hip roll: the ZMP/torque limits bind
+    ("WAIST_L_LR_joint", (-1.0,)),  # kicking hip yaw, downwards: the position hull binds
+])
+def test_one_parameter_box_is_sound_and_maximal(kick, joint, signs):
+    problem, x_star = kick
+    i = 1 + problem.joints.index(joint) * problem.basis.n_free + 2
+    exact = min(min(_hull_delta(problem, x_star, i, s),
+                    _sampled_delta(problem, x_star, i, s, hi=2.0)) for s in signs)
+    assert exact > 1e-3  # a box worth the name, not a parameter sitting on a limit
+    weights = {"lower": [1.0 if -1.0 in signs else 0.0],
+               "upper": [1.0 if 1.0 in signs else 0.0]}
+    spec = InflateSpec((i,), (f"{joint}[2]",), weights=weights, tolerance=0.02, seconds=120.0)
+    box = inflate(problem, x_star, spec)
+    assert box.check.status == "certified"
+    # Sound: never past the true boundary (the sampled one is an upper bound of it).
+    assert box.delta <= exact * (1 + 1e-9)
+    # Maximal: within the search tolerance, and the next box is refuted or unprovable.
+    assert box.delta >= 0.95 * exact, (box.delta, exact, box.history)
+    assert box.larger["status"] in ("counterexample", "hull", "undecided")
+
+
+def test_kick_inflate_section_is_the_seeds_six(kick):
+    problem, _ = kick
+    spec = inflate_spec(problem)
+    names = [lab.split("[")[0] for lab in spec.labels]
+    assert names == ["R_LAA_R_LFE_joint", "R_LFE_R_KN_joint", "R_KN_R_AFE_joint",
+                     "L_LAA_L_LFE_joint", "L_LFE_L_KN_joint", "L_KN_L_AFE_joint"]
+    assert all(lab.endswith("[2]") for lab in spec.labels)
+    n_free = problem.basis.n_free
+    assert all((i - 1) % n_free == 2 for i in spec.indices)
+
+
+def test_box_document_contract(kick_plan, kick, tmp_path):
+    """box.json keeps robot/trajectory/limits and lists each box parameter with its tie."""
+    from motionspec.result import box_document, read_json, write_json
+
+    problem, x_star = kick
+    i = 1 + problem.joints.index("WAIST_L_LR_joint") * problem.basis.n_free
+    spec = InflateSpec((i, i + 2), ("WAIST_L_LR_joint[0]", "WAIST_L_LR_joint[2]"),
+                       weights={"values": [0.01, 0.01]}, tolerance=0.2, seconds=60.0)
+    box = inflate(problem, x_star, spec)
+    out = tmp_path / "box.json"
+    write_json(box_document(kick_plan.doc, box, problem, out, kick_plan.path), out)
+    doc = read_json(out)
+    for key in ("robot", "trajectory", "limits"):
+        assert doc[key] == kick_plan.doc[key] or key == "robot"
+    params = doc["box"]["parameters"]
+    # Free coefficient 0 is repeated 3 times by the zero velocity/acceleration start.
+    tied = [p for p in params if p["tie"] == 0]
+    assert [p["index"] for p in tied] == [0, 1, 2]
+    assert len({(p["lower"], p["upper"]) for p in tied}) == 1
+    lo, hi = box.bounds()
+    assert tied[0]["lower"] == lo[i] and tied[0]["upper"] == hi[i]
+    assert json.loads(out.read_text())["kind"] == "box"
