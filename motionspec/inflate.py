@@ -151,6 +151,9 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
               spec: InflateSpec, weights: np.ndarray, deadline: float) -> BoxCheck:
     """Prove the box, or find a counterexample, by branch and bound over pieces."""
     moving = np.asarray(spec.indices)
+    if not _in_duration(problem, x_lo[0], x_hi[0]):
+        return BoxCheck("hull", 0, None, {"x": x_lo[moving].tolist(), "s": None,
+                                          "component": "duration bounds", "excess": None})
     # Hull rows are linear in X: their maximum over the box is at a corner, and no split
     # helps. Past their bound the box cannot be certified (the hull is only sufficient).
     lin = linear_excess(problem, x_lo, x_hi)
@@ -216,8 +219,15 @@ def _worst_linear_corner(problem, lo, hi, family) -> np.ndarray | None:
     return None
 
 
+def _in_duration(problem: Problem, t_lo: float, t_hi: float) -> bool:
+    dur = problem.task.duration
+    return dur.min <= t_lo and t_hi <= dur.max
+
+
 def _feasible_point(problem: Problem, x: np.ndarray, samples: np.ndarray) -> bool:
     """Sampled check of one motion (pointwise) plus the exact hull rows."""
+    if not _in_duration(problem, x[0], x[0]):
+        return False
     m = margins(problem, x, samples)
     if any(v < 0 for f, v in m.worst.items() if f not in ("position", "velocity")):
         return False
