@@ -314,6 +314,207 @@ def _samples_within(duration: float, rate: float) -> int:
     return n
 
 
+_PLAIN_NUMBER = r"\s*[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\s*"
+
+
+def _target_value(name: str, text: str, kinds: dict[str, str]) -> float:
+    """A target's new value from the command line: SI, or with a unit of the target's kind."""
+    import re
+
+    from motionspec.spec import parse_quantity, parse_quantity_any
+
+    where = f"--set {name}"
+    if re.fullmatch(_PLAIN_NUMBER, text):
+        # parse_quantity refuses a unit-less *string* (a YAML "3" is a typo for 3 cm);
+        # on the command line a bare number is SI, as the help says.
+        return parse_quantity(float(text), kinds.get(name, "length"), where)
+    if name in kinds:
+        return parse_quantity(text, kinds[name], where)
+    return parse_quantity_any(text, where)[0]
+
+
+def _parse_sets(items: list[str], replanner) -> dict[str, float]:
+    """``--set NAME=VALUE`` options -> {name: SI value}; names checked before values."""
+    kinds = replanner.problem.task.target_kinds
+    out: dict[str, float] = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        name = name.strip()
+        if not eq or not name or not text.strip():
+            raise SpecError("--set", f"{item!r} is not NAME=VALUE",
+                            "e.g. --set ball.x=1.5cm or --set ball.x=0.015")
+        if name not in replanner.default_targets:
+            raise SpecError("--set", f"unknown target {name!r}",
+                            f"valid targets: {', '.join(sorted(replanner.default_targets))}")
+        if name in out:
+            raise SpecError("--set", f"{name} is set twice", "set each target once")
+        out[name] = _target_value(name, text.strip(), kinds)
+    return out
+
+
+@app.command()
+def replan(
+    box: Annotated[Path, typer.Argument(help="certified box JSON (motionspec inflate)")],
+    sets: Annotated[list[str] | None, typer.Option(
+        "--set", help="NAME=VALUE: a target's new value, SI or with a unit (1.5cm); "
+                      "repeat for several")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="result JSON to write")] = Path(
+        "replanned.json"),
+    closest: Annotated[bool, typer.Option(
+        "--closest", help="if the targets are unreachable, re-plan to the closest reachable "
+                          "ones instead of failing (exit 3)")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Re-plan the box's motion to new targets, inside the certified box (milliseconds).
+
+    The motion stays certified safe for all t (every motion of the box is), so no
+    inequality is evaluated. Exit code 3 when the box cannot reach the targets: the message
+    gives the closest reachable ones.
+    """
+    import math
+    import time
+
+    from motionspec.replan import Replanner
+    from motionspec.result import read_json, replan_document, write_json
+
+    with _errors():
+        out = _output_path(output)
+        doc = read_json(box)
+        start = time.perf_counter()
+        replanner = Replanner.from_document(doc, box)
+        build = time.perf_counter() - start
+        requested = _parse_sets(sets or [], replanner)
+        sol = replanner.replan(requested, closest=closest)
+        if not sol.ok:
+            from motionspec.errors import SolveError
+
+            raise SolveError(f"{box}: re-planning failed ({sol.solver_status}); worst "
+                             f"residual {sol.residual:.2g}")
+        new_doc = replan_document(doc, replanner, sol, out, box)
+        new_doc["solver"]["build_seconds"] = round(build, 4)
+        write_json(new_doc, out)
+    if quiet:
+        return
+    kinds = replanner.problem.task.target_kinds
+    from motionspec.replan import _si_unit
+
+    said = ", ".join(f"{n} = {sol.targets[n]:.4g} {_si_unit(kinds.get(n))}".rstrip()
+                     for n in replanner.problem.task.targets)
+    moved = [n for n, v in requested.items() if abs(sol.targets[n] - v) > 1e-12]
+    if moved:
+        _out.print(f"not reachable: {', '.join(f'{n} = {requested[n]:.4g}' for n in moved)}; "
+                   "re-planned to the closest reachable targets")
+    _out.print(f"[bold]replanned[/] to {said}: {sol.status} ({sol.solver_status}) in "
+               f"{sol.iterations} iterations, {sol.seconds * 1e3:.3g} ms (build "
+               f"{build * 1e3:.0f} ms); worst equality residual {sol.residual:.2g}; "
+               f"J' = {sol.cost:.4g}")
+    table = Table(title="moving parameters", title_justify="left")
+    for col in ("parameter", "optimal", "replanned", "box lower", "box upper"):
+        table.add_column(col, justify="left" if col == "parameter" else "right")
+    for p in replanner.parameters:
+        f = (lambda v: f"{v:.4f} s") if p.x_index == 0 else (
+            lambda v: f"{math.degrees(v):.3f} deg")
+        table.add_row(p.label, f(p.optimal), f(sol.x[p.x_index]), f(p.lower), f(p.upper))
+    _out.print(table)
+    _out.print(f"certified: true (inside the box certified at delta "
+               f"{doc['inflate']['delta']:.4g}); wrote {out}")
+
+
+@app.command()
+def reach(
+    box: Annotated[Path, typer.Argument(help="certified box JSON (motionspec inflate)")],
+    outputs: Annotated[str | None, typer.Option(
+        help="comma-separated targets whose values are mapped (default: every target, in "
+             "task order); the range of the first is computed at --level of the last")] = None,
+    output: Annotated[Path, typer.Option("-o", "--output", help="reach JSON to write")] = Path(
+        "reach.json"),
+    level: Annotated[str | None, typer.Option(
+        "--level", "--height", help="value of the last output for the range of the first "
+                                    "(SI or with a unit; default: its task value)")] = None,
+    samples: Annotated[int, typer.Option(help="random motions of the box", min=1,
+                                         max=1_000_000)] = 2000,
+    replan_samples: Annotated[int, typer.Option(
+        help="random motions projected onto the other equalities", min=0,
+        max=100_000)] = 500,
+    splits: Annotated[int, typer.Option(help="2^splits sub-boxes for the enclosure", min=0,
+                                        max=18)] = 12,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Map the task outputs (contact point, ...) the certified box can reach: samples, a
+    guaranteed outer enclosure, and the range of one output at a level of another."""
+    import json
+
+    from motionspec.reach import SEED_FIGURE_11
+    from motionspec.reach import reach as run_reach
+    from motionspec.replan import Replanner, _si_unit
+    from motionspec.result import atomic_write_text, read_json
+
+    with _errors():
+        out = _output_path(output)
+        doc = read_json(box)
+        replanner = Replanner.from_document(doc, box)
+        task = replanner.problem.task
+        names = tuple(n.strip() for n in outputs.split(",")) if outputs else tuple(task.targets)
+        for n in names:
+            if n not in replanner.default_targets:
+                raise SpecError("--outputs", f"unknown target {n!r}",
+                                f"valid targets: {', '.join(sorted(replanner.default_targets))}")
+        value = None
+        if level is not None:
+            value = _target_value(names[-1], level.strip(), task.target_kinds)
+        with _progress(quiet) as say:
+            say("sampling the box, enclosing its outputs and solving for the range")
+            result = run_reach(replanner, names, value, samples=samples,
+                               replan_samples=replan_samples, splits=splits, seed=seed)
+        from motionspec.result import _relative
+
+        text = json.dumps(result.as_dict(_relative(box, out.parent)), allow_nan=False) + "\n"
+        atomic_write_text(out, text, "reach file")
+    if quiet:
+        return
+    unit = {n: _si_unit(task.target_kinds.get(n)) for n in names}
+
+    def span(lo: float, hi: float, name: str) -> str:
+        return f"[{lo:.4g}, {hi:.4g}] {unit[name]}".rstrip()
+
+    def spans(lo, hi) -> str:
+        return ", ".join(f"{n} {span(lo[k], hi[k], n)}" for k, n in enumerate(names))
+
+    enc = result.enclosure
+    _out.print(f"[bold]{box}[/]: what the certified box reaches")
+    for label, pts, mask, what in (
+        ("image", result.image_samples, None,
+         "every motion of the box, the other equalities ignored"),
+        ("replannable", result.replan_samples, enc.replannable,
+         f"keeping {', '.join(result.held) or 'nothing else'}: what motionspec replan reaches"),
+    ):
+        _out.print(f"  {label} ({what})")
+        if len(pts):
+            _out.print(f"    {len(pts)} samples: {spans(pts.min(axis=0), pts.max(axis=0))}")
+        hull = enc.hull(mask)
+        count = len(enc.lower) if mask is None else int(mask.sum())
+        _out.print(f"    guaranteed outer ({count}/{len(enc.lower)} sub-boxes): "
+                   + (spans(*hull) if hull else "empty"))
+    if result.level is not None:
+        first, last = names[0], names[-1]
+        _out.print(f"{first} at {last} = {result.level:.4g} {unit[last]}:".replace(" :", ":"))
+        for label, r in (("image", result.image_range), ("replannable", result.replan_range)):
+            nlp = span(*r.nlp, first) if r.nlp else "none found"
+            smp = (f"{r.n_samples} samples within ±{r.band:.2g} {unit[last]}: "
+                   f"{span(*r.samples, first)}"
+                   if r.samples else f"no sample within ±{r.band:.2g} {unit[last]}")
+            outer = span(*r.outer, first) if r.outer else "empty"
+            _out.print(f"  {label:<12} NLP ends (witness motions) {nlp}; {smp}; "
+                       f"guaranteed outer {outer}")
+        seed_ref = SEED_FIGURE_11
+        if task.name == seed_ref["task"] and names == seed_ref["outputs"]:
+            lo, hi = seed_ref["range"]
+            _out.print(f"  {'seed':<12} IROS 2009, fig. 11: {lo:g} < {first} < {hi:g} "
+                       f"{unit[first]} at {last} = {seed_ref['level']:g} {unit[last]}")
+    _out.print(f"wrote {out}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point for ``python -m motionspec``; returns the exit code.
 

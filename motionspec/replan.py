@@ -74,8 +74,11 @@ _SQP_OPTIONS: dict[str, Any] = {
     # An unreachable target makes the QPs infeasible: give up quickly (it costs ~0.1 ms
     # an iteration) and let the least-squares problem say what is reachable.
     "max_iter": 30,
+    # qrqp's own default (1,000 active-set iterations) lets an infeasible QP of an
+    # unreachable target take 60 ms; a 6-variable QP with 12 bounds that needs more than
+    # 100 changes of its active set is not converging anyway.
     "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                      "error_on_fail": False},
+                      "error_on_fail": False, "max_iter": 100},
 }
 
 _IPOPT_OPTIONS: dict[str, Any] = {
@@ -198,8 +201,9 @@ class Replanner:
                 or not np.all(np.isfinite(self.weights)):
             raise SpecError("weights", f"needs {len(half)} positive finite values",
                             "one per moving parameter")
-        # The solver works in scaled units u = (X[moving] - X*[moving]) / w: the box sides
-        # span 0.0004 to 0.2 rad, and J' becomes ||u||^2 (identity Hessian).
+        # The solver works in scaled units u = (X[moving] - X*[moving]) / w: the box's sides
+        # differ by orders of magnitude (0.0004 to 0.2 rad for the kick), and J' becomes
+        # ||u||^2 (identity Hessian).
         self.u_lower = (self.lower - self.x_star[self.index]) / self.weights
         self.u_upper = (self.upper - self.x_star[self.index]) / self.weights
         defaults = problem.targets()
@@ -238,20 +242,30 @@ class Replanner:
             raise SpecError(Origin(where, None, "certified"), "the box is not certified",
                             "re-run motionspec inflate (a larger time budget)")
         problem = compile_task(task_of(doc, path))
+        if "decision" not in doc:
+            raise SpecError(Origin(where, None, "decision"), "missing: X* is needed",
+                            "regenerate the box file")
         x_star = np.asarray(doc["decision"]["x"], dtype=float)
         if x_star.shape != (problem.n_x,):
             raise SpecError(Origin(where, None, "decision.x"),
                             f"has {x_star.size} entries, the task has {problem.n_x}",
                             "re-run motionspec plan and inflate")
         params = []
-        for k, item in enumerate(doc["inflate"]["parameters"]):
-            i = int(item["x_index"])
+        # The result schema does not describe inflate.parameters: check them here.
+        for k, item in enumerate(doc["inflate"].get("parameters") or []):
+            field_path = f"inflate.parameters[{k}]"
+            try:
+                i = int(item["x_index"])
+                param = BoxParameter(str(item["label"]), i, float(item["optimal"]),
+                                     float(item["lower"]), float(item["upper"]))
+            except (KeyError, TypeError, ValueError) as exc:
+                raise SpecError(Origin(where, None, field_path), f"malformed ({exc!r})",
+                                "regenerate the box file") from None
             if not 0 <= i < problem.n_x:
-                raise SpecError(Origin(where, None, f"inflate.parameters[{k}].x_index"),
+                raise SpecError(Origin(where, None, f"{field_path}.x_index"),
                                 f"{i} is outside X (0 .. {problem.n_x - 1})",
                                 "regenerate the box file")
-            params.append(BoxParameter(str(item["label"]), i, float(item["optimal"]),
-                                       float(item["lower"]), float(item["upper"])))
+            params.append(param)
         if not params:
             raise SpecError(Origin(where, None, "inflate.parameters"), "no moving parameter",
                             "regenerate the box file")
@@ -294,22 +308,8 @@ class Replanner:
 
     def _build(self) -> None:
         """The SX graph of every equality residual as a function of (u, targets), once."""
-        problem = self.problem
         m = len(self.index)
-        u = ca.SX.sym("u", m)
-        p = ca.SX.sym("p", len(self.target_names))
-        x = ca.SX(ca.DM(self.x_star))
-        for k, i in enumerate(self.index):
-            x[int(i)] = float(self.x_star[i]) + float(self.weights[k]) * u[k]
-        targets = problem.targets()
-        targets.symbol = p
-        rows, comps = [], []
-        for eq in problem.equalities:
-            q, qd, _ = trajectory(problem, x, np.array([eq.at]))
-            rows.append(eq.residual(q, qd, targets))
-            for name, entry in zip(eq.components, eq.target_entries(), strict=True):
-                comps.append((eq.label, name, eq.at, entry))
-        h = ca.cse(ca.vertcat(*rows)) if rows else ca.SX(0, 1)
+        u, p, h, comps = residual_graph(self.problem, self.x_star, self.index, self.weights)
         jac_u = ca.jacobian(h, u)
         jac_p = ca.jacobian(h, p)
         structural = np.zeros(h.numel(), dtype=bool)
@@ -338,6 +338,15 @@ class Replanner:
         self._ls_rows = np.flatnonzero(moving | depends_p)
         self.u, self.p, self.h = u, p, h
         self._h = ca.Function("h", [u, p], [h])
+        # The fast path evaluates the residual in two parts: rows structurally free of u
+        # (substituting u = 0 leaves a few operations on the targets), and the others at
+        # the solution (the kinematics at their own instants only). A row dropped from the
+        # NLP only because its Jacobian looked numerically zero is in the second part.
+        independent = np.flatnonzero(~structural).tolist()
+        self._h_static = ca.Function(
+            "h_static", [p], [ca.substitute(h[independent], u, ca.DM.zeros(m))])
+        self._h_moving = ca.Function("h_moving", [u, p],
+                                     [h[np.flatnonzero(structural).tolist()]])
         g = h[self.moving_rows.tolist()]
         nlp = {"x": u, "p": p, "f": ca.sumsqr(u), "g": g}
         self._solver = ca.nlpsol("replan", "sqpmethod", nlp, _SQP_OPTIONS)
@@ -379,7 +388,9 @@ class Replanner:
 
     def residuals(self, x: np.ndarray, targets: Mapping[str, float] | None = None) -> np.ndarray:
         """Every equality component's residual at X (which must equal X* off the box)."""
-        return np.asarray(self._h(self.to_u(x), self.target_vector(targets))).ravel()
+        t = self.target_vector(targets)
+        with self._lock:
+            return np.asarray(self._h(self.to_u(x), t)).ravel()
 
     def in_box(self, x: np.ndarray) -> bool:
         """X[moving] inside the certified box and every other entry exactly X*."""
@@ -392,6 +403,8 @@ class Replanner:
 
     def _finish(self, u: np.ndarray) -> tuple[np.ndarray, bool]:
         """X from the solver's u, clipped into the box if it is past it by <= BOX_SLACK."""
+        if not np.all(np.isfinite(u)):
+            return self.x_star.copy(), False
         x = self.to_x(u)
         xm = x[self.index]
         over = max(float(np.max(self.lower - xm)), float(np.max(xm - self.upper)), 0.0)
@@ -412,10 +425,11 @@ class Replanner:
         t = self.target_vector(targets)
         start = time.perf_counter()
         with self._lock:
-            # A dropped component does not depend on the box: if the new targets break
-            # it, no X of the box reaches them and there is nothing to solve.
-            static = np.asarray(self._h(self._zeros_u, t)).ravel()[self.static_rows]
-            if static.size and np.max(np.abs(static)) > RESIDUAL_TOL:
+            # A component free of the box's parameters: if the new targets break it, no X
+            # of the box reaches them and there is nothing to solve.
+            static = np.abs(np.asarray(self._h_static(t)))
+            worst_static = float(static.max()) if static.size else 0.0
+            if worst_static > RESIDUAL_TOL:
                 return self._result(t, self.x_star.copy(), "failed",
                                     "an equality the box cannot change is violated", 0,
                                     time.perf_counter() - start)
@@ -425,7 +439,10 @@ class Replanner:
             stats = self._solver.stats()
             u = np.asarray(sol["x"]).ravel()
             x, inside = self._finish(u)
-            residual = float(np.max(np.abs(np.asarray(self._h(self.to_u(x), t)))))
+            # Re-checked here, not taken from the solver: at the X actually returned (after
+            # clipping) and over every component, dropped ones included.
+            kept = np.abs(np.asarray(self._h_moving(self.to_u(x), t)))
+            residual = max(float(kept.max()) if kept.size else 0.0, worst_static)
             seconds = time.perf_counter() - start
         if not inside or not residual <= RESIDUAL_TOL:
             status = "failed"
@@ -588,6 +605,36 @@ class Replanner:
         fun = ca.Function("outputs", [self.u], [self.output_expr(names)])
         values = np.asarray(fun(self.to_u(x))).ravel()
         return dict(zip(names, values.tolist(), strict=True))
+
+
+def residual_graph(problem: Problem, x_star: np.ndarray, index: np.ndarray,
+                   weights: np.ndarray | None = None
+                   ) -> tuple[ca.SX, ca.SX, ca.SX, list[tuple[str, str, float, float | str]]]:
+    """Every equality residual as one SX graph of the moving parameters and the targets.
+
+    X is X* with ``X[index] = X*[index] + weights * u`` (``u`` scaled), or, without
+    ``weights``, ``X[index] = u`` (X units, for interval enclosures: the box's bounds are
+    then used exactly as written, with no rounding in a change of variables). Returns
+    ``(u, p, h, components)`` with ``p`` the targets in ``Problem.targets()`` order and one
+    ``(equality label, component name, at, entry)`` per row of ``h``.
+    """
+    u = ca.SX.sym("u", len(index))
+    targets = problem.targets()
+    p = ca.SX.sym("p", len(targets.names))
+    targets.symbol = p
+    x = ca.SX(ca.DM(np.asarray(x_star, dtype=float)))
+    for k, i in enumerate(index):
+        x[int(i)] = u[k] if weights is None else float(x_star[i]) + float(weights[k]) * u[k]
+    rows, comps = [], []
+    for eq in problem.equalities:
+        q, qd, _ = trajectory(problem, x, np.array([eq.at]))
+        rows.append(eq.residual(q, qd, targets))
+        for name, entry in zip(eq.components, eq.target_entries(), strict=True):
+            comps.append((eq.label, name, eq.at, entry))
+    # cse: CasADi shares nothing by default; the frame kinematics at one instant repeat
+    # the same products for each component.
+    h = ca.cse(ca.vertcat(*rows)) if rows else ca.SX(0, 1)
+    return u, p, h, comps
 
 
 @dataclass

@@ -303,3 +303,64 @@ def task_of(doc: dict[str, Any], path: str | Path):
         raise SpecError(str(path), f"task.file: {task_file} changed since it was planned",
                         "re-run motionspec plan")
     return load_task(task_file)
+
+
+def replan_document(box_doc: dict[str, Any], replanner, solution, out_path: Path,
+                    box_path: Path) -> dict[str, Any]:
+    """The result of re-planning inside a certified box (``kind: "replan"``).
+
+    Same contract fields as a plan (robot, trajectory, limits) for the new motion, the new
+    targets in ``task.targets``, ``box`` copied from the box file, and ``certified: true``
+    by the box's certificate: every motion of the box was proven safe for all t, and the
+    new X lies in it (checked here again, not only by the solver).
+    """
+    from motionspec.evaluate import equality_residuals, margins
+
+    problem = replanner.problem
+    if not replanner.in_box(solution.x):
+        raise ValueError("the re-planned motion is outside the certified box")
+    doc = json.loads(json.dumps(box_doc))  # deep copy of plain JSON
+    doc["kind"] = "replan"
+    doc["created"] = datetime.now(UTC).isoformat(timespec="seconds")
+    doc["motionspec_version"] = __version__
+    for section, key in (("robot", "urdf"), ("task", "file")):
+        p = Path(box_doc[section][key])
+        p = p if p.is_absolute() else box_path.resolve().parent / p
+        doc[section][key] = _relative(p, out_path.parent)
+    x = np.asarray(solution.x, dtype=float)
+    duration, p_free = problem.split(x)
+    doc["trajectory"]["control_points"] = problem.basis.to_control_points(p_free).tolist()
+    doc["trajectory"]["duration"] = duration
+    doc["decision"]["x"] = x.tolist()
+    doc["task"]["targets"] = dict(solution.targets)
+    samples = np.asarray(box_doc["backend"].get("samples", np.linspace(0.0, 1.0, 50)),
+                         dtype=float)
+    doc["margins"] = {"grid": margins(problem, x, samples).as_dict(),
+                      "dense": margins(problem, x, np.linspace(0.0, 1.0, 2001)).as_dict()}
+    doc["equalities"] = equality_residuals(problem, x, solution.targets)
+    doc["solver"] = {
+        "name": "sqpmethod" if solution.method == "sqpmethod" else solution.method,
+        "qpsol": "qrqp",
+        "status": solution.status,
+        "return_status": solution.solver_status,
+        "iterations": solution.iterations,
+        "seconds": solution.seconds,
+        "cost": solution.cost,
+        "cost_meaning": "J' = sum ((X_i - X*_i) / w_i)^2 over the moving parameters",
+        "max_residual": solution.residual,
+    }
+    inflate = box_doc["inflate"]
+    doc["replan"] = {
+        "box_file": _relative(box_path, out_path.parent),
+        "plan_targets": dict(box_doc["task"]["targets"]),
+        "weights": replanner.weights.tolist(),
+        "parameters": [{"label": p.label, "x_index": p.x_index, "optimal": p.optimal,
+                        "value": float(x[p.x_index]), "lower": p.lower, "upper": p.upper}
+                       for p in replanner.parameters],
+    }
+    doc.pop("inflate", None)
+    doc["certified"] = True
+    doc["certificate"] = {"by": "box", "box_file": doc["replan"]["box_file"],
+                          "delta": inflate["delta"],
+                          "box_certificate": inflate["certificate"]}
+    return doc
