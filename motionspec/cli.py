@@ -515,6 +515,35 @@ def reach(
     _out.print(f"wrote {out}")
 
 
+@app.command()
+def show(
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="folder for the figures (PNG and SVG)")] = None,
+    html: Annotated[Path | None, typer.Option(
+        "--html", help="one self-contained HTML report to write")] = None,
+    reach: Annotated[Path | None, typer.Option(
+        "--reach", help="reach JSON (motionspec reach) for the reachable outputs map")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Draw a result: joint trajectories, ZMP, box envelopes, kicking foot, reachable
+    outputs, certificate; as figures (-o DIR) and/or an HTML report with a 3D player."""
+    from motionspec.show import show as run_show
+
+    with _errors():
+        if output is None and html is None:
+            raise SpecError("show", "nothing to write", "give -o DIR and/or --html FILE")
+        if output is not None and output.exists() and not output.is_dir():
+            raise SpecError(str(output), "-o names a file", "give a folder for the figures")
+        if html is not None:
+            _output_path(html, "--html")
+        written = run_show(result, output, html, reach)
+    if not quiet:
+        _out.print(f"wrote {len(written)} files"
+                   + (f" into {output}" if output is not None else "")
+                   + (f"; report {html}" if html is not None else ""))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point for ``python -m motionspec``; returns the exit code.
 

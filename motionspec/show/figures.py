@@ -1,0 +1,386 @@
+"""Matplotlib figures of a result file (plan, box or replan), drawn with the Agg backend.
+
+Everything is computed from the result file alone through :class:`motionspec.motion.Motion`:
+joint trajectories against ``limits.position``, the ZMP against ``limits.zmp`` (the seed's
+figures 5 and 6), for a box the envelope of its motions from samples (figure 9) and of the
+kicking foot's x(t) (figure 10), the reachable outputs of a reach file (figure 11) and the
+certificate's per-constraint largest upper bounds.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from motionspec.errors import SpecError
+from motionspec.motion import Motion
+
+SAMPLES = 300  # instants per motion for the curves
+BOX_MOTIONS = 200  # random motions of a box for its envelope (plus its corners)
+BOX_SAMPLES = 120  # instants per sampled motion of the box
+
+
+@dataclass
+class Curves:
+    """Joint positions, ZMP and kicking-foot x of one motion on ``SAMPLES`` instants."""
+
+    t: np.ndarray  # s
+    q: np.ndarray  # (n_joints, n) rad
+    zmp: np.ndarray  # (2, n) m
+    foot_x: np.ndarray | None  # (n,) m, or None without a kicking frame
+
+
+@dataclass
+class Envelope:
+    """Pointwise min and max over sampled motions of a box, on normalised time ``s``."""
+
+    s: np.ndarray
+    q: tuple[np.ndarray, np.ndarray]
+    zmp: tuple[np.ndarray, np.ndarray]
+    foot_x: tuple[np.ndarray, np.ndarray] | None
+    motions: int
+    durations: tuple[float, float]
+
+
+@dataclass
+class ShowData:
+    """What the figures and the report read."""
+
+    path: Path
+    motion: Motion
+    curves: Curves
+    kick_frame: str | None
+    envelope: Envelope | None = None
+    reach: dict[str, Any] | None = None
+    figures: dict[str, Figure] = field(default_factory=dict)
+
+    @property
+    def doc(self) -> dict[str, Any]:
+        return self.motion.doc
+
+
+def kick_frame(doc: dict[str, Any]) -> str | None:
+    """The frame named by the task's equalities (the kicking foot), if any."""
+    for eq in doc.get("task", {}).get("spec", {}).get("equalities", []) or []:
+        if isinstance(eq, dict) and isinstance(eq.get("frame"), str):
+            return eq["frame"]
+    return None
+
+
+def _curves(motion: Motion, frame: str | None, s: np.ndarray) -> Curves:
+    q, qd, _ = motion.state(s)
+    _, _, zmp = motion.dynamics_at(s)
+    foot = None
+    if frame is not None:
+        fun = motion.dynamics.frame(frame).map(len(s))
+        foot = np.asarray(fun(q, qd)[0])[0]
+    return Curves(s * motion.duration, q, zmp, foot)
+
+
+def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
+              seed: int = 0) -> Envelope:
+    """Min/max over ``motions`` random motions of the box and all its corners (up to 2^10)."""
+    from motionspec.verify import box_bounds, problem_from_result
+
+    problem = problem_from_result(motion, str(path))
+    x_lo, x_hi = box_bounds(motion.doc, problem, str(path))
+    rng = np.random.default_rng(seed)
+    xs = [x_lo + rng.uniform(size=len(x_lo)) * (x_hi - x_lo) for _ in range(motions)]
+    moving = np.flatnonzero(x_hi > x_lo)
+    if len(moving) <= 10:
+        for corner in range(2 ** len(moving)):
+            x = problem.x.copy()
+            bits = (corner >> np.arange(len(moving))) & 1
+            x[moving] = np.where(bits, x_hi[moving], x_lo[moving])
+            xs.append(x)
+    s = np.linspace(0.0, 1.0, BOX_SAMPLES)
+    basis, n = problem.basis, len(problem.joints)
+    q_lo = q_hi = z_lo = z_hi = f_lo = f_hi = None
+    for x in xs:
+        ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
+        c = _curves(motion.with_trajectory(float(x[0]), ctrl), frame, s)
+        if q_lo is None:
+            q_lo, q_hi, z_lo, z_hi = c.q, c.q, c.zmp, c.zmp
+            f_lo = f_hi = c.foot_x
+            continue
+        q_lo, q_hi = np.minimum(q_lo, c.q), np.maximum(q_hi, c.q)
+        z_lo, z_hi = np.minimum(z_lo, c.zmp), np.maximum(z_hi, c.zmp)
+        if c.foot_x is not None:
+            f_lo, f_hi = np.minimum(f_lo, c.foot_x), np.maximum(f_hi, c.foot_x)
+    durations = (float(min(x[0] for x in xs)), float(max(x[0] for x in xs)))
+    return Envelope(s, (q_lo, q_hi), (z_lo, z_hi),
+                    None if f_lo is None else (f_lo, f_hi), len(xs), durations)
+
+
+def load(path: str | Path, reach: str | Path | None = None,
+         box_motions: int = BOX_MOTIONS) -> ShowData:
+    """Rebuild the motion of a result file and sample what the figures need."""
+    path = Path(path)
+    motion = Motion.from_file(path)
+    frame = kick_frame(motion.doc)
+    if frame is not None and frame not in motion.dynamics.tree.frames:
+        frame = None
+    data = ShowData(path, motion, _curves(motion, frame, np.linspace(0, 1, SAMPLES)), frame)
+    if motion.doc["kind"] == "box" and "box" in motion.doc:
+        data.envelope = _envelope(motion, path, frame, box_motions)
+    if reach is not None:
+        data.reach = read_reach(reach)
+    return data
+
+
+def read_reach(path: str | Path) -> dict[str, Any]:
+    """A reach.json document (``motionspec reach``), checked enough to be plotted."""
+    import json
+
+    from motionspec.spec.yaml_io import decode_utf8, read_regular_file
+
+    raw = read_regular_file(path, what="reach file", max_bytes=64 << 20)
+    try:
+        doc = json.loads(decode_utf8(raw, str(path), "reach file"))
+    except ValueError as exc:
+        raise SpecError(str(path), f"not a valid reach file: {exc}",
+                        "pass a file written by motionspec reach") from None
+    if not isinstance(doc, dict) or doc.get("format") != "motionspec.reach/1":
+        raise SpecError(str(path), "format is not motionspec.reach/1",
+                        "pass a file written by motionspec reach")
+    if len(doc.get("outputs", [])) < 2:
+        raise SpecError(str(path), "outputs: the map needs two outputs",
+                        "run motionspec reach with --outputs X,Y")
+    return doc
+
+
+# --------------------------------------------------------------------------------- figures
+
+
+def _short(joint: str) -> str:
+    return joint.removesuffix("_joint")
+
+
+def fig_joints(data: ShowData) -> Figure:
+    """Every planned joint's q(t) (deg) with its position limits (seed's figure 5)."""
+    m, c = data.motion, data.curves
+    limits = data.doc["limits"]["position"]
+    n = len(m.joints)
+    cols = 4
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(12, 2.3 * rows), sharex=True, squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        j = m.joints[k]
+        ax.plot(c.t, np.degrees(c.q[k]), color="C0", lw=1.5)
+        if j in limits:
+            for v in limits[j]:
+                ax.axhline(np.degrees(v), color="C3", ls="--", lw=1)
+        ax.set_title(_short(j), fontsize=9)
+        ax.tick_params(labelsize=8)
+        if k % cols == 0:
+            ax.set_ylabel("q (deg)", fontsize=8)
+        if k >= n - cols:
+            ax.set_xlabel("t (s)", fontsize=8)
+    fig.suptitle(f"joint trajectories ({data.doc['kind']}), position limits dashed")
+    fig.tight_layout()
+    return fig
+
+
+def fig_zmp(data: ShowData) -> Figure:
+    """ZMP sagittal (x) and frontal (y) over time with the sole bounds (seed's figure 6)."""
+    c, z = data.curves, data.doc["limits"]["zmp"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for k, (ax, axis) in enumerate(zip(axes, ("x", "y"), strict=True)):
+        ax.plot(c.t, 100 * c.zmp[k], color="C0", lw=1.5, label="ZMP")
+        for v in z[axis]:
+            ax.axhline(100 * v, color="C3", ls="--", lw=1)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(f"ZMP {axis} (cm)")
+        ax.set_title(("sagittal" if axis == "x" else "frontal") + f" ({z['frame']} frame)")
+    fig.suptitle("ZMP inside the support sole (bounds dashed)")
+    fig.tight_layout()
+    return fig
+
+
+def _envelope_joint(data: ShowData) -> int:
+    """The joint drawn in the envelope figure: the one whose envelope is widest."""
+    env = data.envelope
+    assert env is not None
+    return int(np.argmax(np.max(env.q[1] - env.q[0], axis=1)))
+
+
+def fig_envelope(data: ShowData) -> Figure:
+    """Envelope of the box's motions for one joint and the ZMP (seed's figure 9)."""
+    env = data.envelope
+    assert env is not None
+    m, c, doc = data.motion, data.curves, data.doc
+    k = _envelope_joint(data)
+    j = m.joints[k]
+    s_plan = c.t / m.duration
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    ax = axes[0]
+    ax.fill_between(env.s, np.degrees(env.q[0][k]), np.degrees(env.q[1][k]), color="C0",
+                    alpha=0.3, label="box envelope")
+    ax.plot(s_plan, np.degrees(c.q[k]), color="C0", lw=1.5, label="box centre")
+    lo, hi = np.degrees(env.q[0][k].min()), np.degrees(env.q[1][k].max())
+    pad = 0.15 * max(hi - lo, 1e-3)
+    for i_v, v in enumerate(doc["limits"]["position"].get(j, [])):
+        ax.axhline(np.degrees(v), color="C3", ls="--", lw=1,
+                   label="position limit" if i_v == 0 else None)
+        lo, hi = (min(lo, np.degrees(v)), max(hi, np.degrees(v))) if abs(
+            np.degrees(v) - np.clip(np.degrees(v), lo, hi)) < 3 * pad else (lo, hi)
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.set_title(f"{_short(j)} (widest envelope)")
+    ax.set_xlabel("s = t / T")
+    ax.set_ylabel("q (deg)")
+    ax.legend(fontsize=8)
+    z = doc["limits"]["zmp"]
+    for i, axis in enumerate(("x", "y")):
+        ax = axes[1 + i]
+        ax.fill_between(env.s, 100 * env.zmp[0][i], 100 * env.zmp[1][i], color="C2", alpha=0.3,
+                        label="box envelope")
+        ax.plot(s_plan, 100 * c.zmp[i], color="C2", lw=1.5, label="box centre")
+        for v in z[axis]:
+            ax.axhline(100 * v, color="C3", ls="--", lw=1)
+        ax.set_title(f"ZMP {axis}")
+        ax.set_xlabel("s = t / T")
+        ax.set_ylabel(f"ZMP {axis} (cm)")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"envelope of {env.motions} motions of the box (random + corners; from "
+                 "samples, not a bound)")
+    fig.tight_layout()
+    return fig
+
+
+def fig_foot(data: ShowData) -> Figure:
+    """The kicking foot's x(t) and, for a box, its envelope (seed's figure 10)."""
+    c, m = data.curves, data.motion
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    s_plan = c.t / m.duration
+    if data.envelope is not None and data.envelope.foot_x is not None:
+        lo, hi = data.envelope.foot_x
+        ax.fill_between(data.envelope.s, 100 * lo, 100 * hi, color="C1", alpha=0.3,
+                        label=f"envelope of {data.envelope.motions} motions of the box")
+    ax.plot(s_plan, 100 * c.foot_x, color="C1", lw=1.5, label=data.doc["kind"])
+    targets = data.doc.get("task", {}).get("targets", {})
+    if "ball.x" in targets:
+        ax.axhline(100 * targets["ball.x"], color="k", ls=":", lw=1, label="ball.x")
+    ax.set_xlabel("s = t / T")
+    ax.set_ylabel(f"{data.kick_frame} x (cm)")
+    ax.set_title(f"kicking foot {data.kick_frame}: x in the support sole frame")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_reach(data: ShowData) -> Figure:
+    """Sampled reachable outputs and the guaranteed outer enclosure (seed's figure 11)."""
+    r = data.reach
+    assert r is not None
+    names = r["outputs"]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for key, color, label in (("image", "C0", "image (box motions)"),
+                              ("replannable", "C3", "re-plannable")):
+        part = r.get(key) or {}
+        pts = np.asarray(part.get("samples") or [], dtype=float).reshape(-1, len(names))
+        if len(pts):
+            ax.scatter(100 * pts[:, 0], 100 * pts[:, 1], s=4, color=color, alpha=0.5,
+                       label=f"{label}: {len(pts)} samples")
+        hull = part.get("enclosure_hull")
+        if hull:
+            (x0, y0), (x1, y1) = hull["lower"][:2], hull["upper"][:2]
+            ax.add_patch(plt.Rectangle((100 * x0, 100 * y0), 100 * (x1 - x0), 100 * (y1 - y0),
+                                       fill=False, ec=color, ls="--",
+                                       label=f"{label}: guaranteed outer"))
+    ax.autoscale_view()
+    ax.set_xlabel(f"{names[0]} (cm)")
+    ax.set_ylabel(f"{names[1]} (cm)")
+    ax.set_title("reachable outputs of the certified box")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def fig_certificate(data: ShowData) -> Figure:
+    """Per-constraint largest upper bound of value - limit against zero (bars)."""
+    cert = data.doc.get("certificate") or {}
+    rows = cert.get("constraints") or []
+    fig, ax = plt.subplots(figsize=(8, max(3.0, 0.22 * len(rows) + 1.2)))
+    if rows:
+        fams = sorted({r["family"] for r in rows})
+        colors = {f: f"C{i}" for i, f in enumerate(fams)}
+        y = np.arange(len(rows))
+        vals = np.array([r["max_upper_bound"] for r in rows], dtype=float)
+        ax.barh(y, vals, color=[colors[r["family"]] for r in rows])
+        ax.set_yticks(y, [r["component"] for r in rows], fontsize=6)
+        ax.set_xscale("symlog", linthresh=1e-3)
+        from matplotlib.patches import Patch
+
+        ax.legend(handles=[Patch(color=colors[f], label=f) for f in fams], fontsize=7,
+                  loc="lower left")
+        ax.invert_yaxis()
+    else:
+        ax.text(0.5, 0.5, "no certificate in this result", ha="center", va="center",
+                transform=ax.transAxes)
+    ax.axvline(0.0, color="k", lw=1)
+    ax.set_xlabel("largest upper bound of value - limit (< 0: certified)")
+    n = len(cert.get("partition") or [])
+    ax.set_title(f"certificate ({cert.get('backend', '-')}, {n} intervals): per-constraint "
+                 "maxima over all intervals\n(the result holds no per-interval bounds)",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def figures(data: ShowData) -> dict[str, Figure]:
+    """Every figure the data supports, by file stem."""
+    out = {"joints": fig_joints(data), "zmp": fig_zmp(data)}
+    if data.envelope is not None:
+        out["envelope"] = fig_envelope(data)
+    if data.kick_frame is not None:
+        out["foot"] = fig_foot(data)
+    if data.reach is not None:
+        out["reach"] = fig_reach(data)
+    out["certificate"] = fig_certificate(data)
+    data.figures = out
+    return out
+
+
+def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
+    """The figure as PNG bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def write_figures(figs: dict[str, Figure], folder: Path) -> list[Path]:
+    """Each figure as ``folder/NAME.png`` and ``folder/NAME.svg``; the paths written."""
+    from motionspec.result import atomic_write_text
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    for name, fig in figs.items():
+        png = folder / f"{name}.png"
+        tmp = folder / f".{name}.png.tmp"
+        tmp.write_bytes(png_bytes(fig))
+        tmp.replace(png)
+        buf = io.StringIO()
+        fig.savefig(buf, format="svg")
+        svg = folder / f"{name}.svg"
+        atomic_write_text(svg, buf.getvalue(), "SVG file")
+        written += [png, svg]
+    return written
+
+
+def close(figs: dict[str, Figure]) -> None:
+    """Release the figures' memory."""
+    for fig in figs.values():
+        plt.close(fig)
