@@ -37,7 +37,7 @@ MP.prec = 200
 
 # tightness: libm slack + one ulp per rounding + margin, relative to the bound's magnitude
 TIGHT_REL = (LIBM_ULPS + 8) * 2.0**-52
-TIGHT_ABS = 2.0**-1000
+TIGHT_ABS = 2.0**-880  # above the engine's absolute outward steps (16 x 2**-900)
 # the oracle's own outward rounding (200 bits)
 ORACLE_SLACK_REL = 2.0**-180
 ORACLE_SLACK_ABS = 2.0**-1070
@@ -267,10 +267,16 @@ def check(
             continue
         assert elo <= ehi, where
         # soundness: contain the oracle (minus its own 2**-200 excess)
-        slack_lo = abs(olo) * ORACLE_SLACK_REL + ORACLE_SLACK_ABS
-        slack_hi = abs(ohi) * ORACLE_SLACK_REL + ORACLE_SLACK_ABS
-        assert MP.mpf(elo) <= olo + slack_lo, f"{where} UNSOUND: lower above oracle {olo}"
-        assert MP.mpf(ehi) >= ohi - slack_hi, f"{where} UNSOUND: upper below oracle {ohi}"
+        if MP.isinf(olo):
+            assert olo == MP.inf or elo == -math.inf, f"{where} UNSOUND: oracle lower {olo}"
+        else:
+            slack_lo = abs(olo) * ORACLE_SLACK_REL + ORACLE_SLACK_ABS
+            assert MP.mpf(elo) <= olo + slack_lo, f"{where} UNSOUND: lower above oracle {olo}"
+        if MP.isinf(ohi):
+            assert ohi == -MP.inf or ehi == math.inf, f"{where} UNSOUND: oracle upper {ohi}"
+        else:
+            slack_hi = abs(ohi) * ORACLE_SLACK_REL + ORACLE_SLACK_ABS
+            assert MP.mpf(ehi) >= ohi - slack_hi, f"{where} UNSOUND: upper below oracle {ohi}"
         # tightness (skip unbounded oracle ends and the documented conservative cases)
         if conservative is not None and conservative(*a):
             continue
@@ -437,6 +443,22 @@ def test_sin_extremum_test_is_conservative_near_critical_points() -> None:
             assert c_hi[0] == 1.0
         if k % 4 == 2:
             assert c_lo[0] == -1.0
+
+
+def test_extrema_are_found_at_large_arguments() -> None:
+    # Near x ~ 1e9..1e15 the float spacing (1e-7..0.1) makes sin(end point) visibly less
+    # than 1 and the computed phase x / (2 pi) carries an error of a few ulps (which the
+    # margin of the extremum test covers): a 2-ulp interval around a true maximum must
+    # still report 1.
+    for e in range(9, 16):
+        for j in range(5):
+            k = 10**e + 37 * j
+            for phase, fn, bound, want in ((0.25, arith.sin, 1, 1.0), (0.5, arith.cos, 0, -1.0)):
+                c = (MP.mpf(k) + MP.mpf(phase)) * 2 * MP.pi  # max of sin, min of cos
+                x = float(c)
+                lo_x, hi_x = math.nextafter(x, -math.inf), math.nextafter(x, math.inf)
+                assert MP.mpf(lo_x) <= c <= MP.mpf(hi_x)
+                assert fn(a(lo_x), a(hi_x))[bound][0] == want, (k, fn.__name__)
 
 
 def test_division_by_intervals_containing_zero() -> None:
@@ -609,7 +631,11 @@ def test_numpy_power_atan2_hypot_errors() -> None:
     rng = np.random.default_rng(4)
     b = 10.0 ** rng.uniform(-3, 3, 1000)
     e = rng.uniform(-20, 20, 1000)
-    assert _ulp_error(np.power(b, e), [MP.mpf(u) ** MP.mpf(v) for u, v in zip(b, e, strict=True)]) < 8
+    pairs = list(zip(b, e, strict=True))
+    assert _ulp_error(np.power(b, e), [MP.mpf(u) ** MP.mpf(v) for u, v in pairs]) < LIBM_ULPS / 2
     y, x = rng.uniform(-10, 10, (2, 1000))
-    assert _ulp_error(np.arctan2(y, x), [MP.atan2(MP.mpf(u), MP.mpf(v)) for u, v in zip(y, x, strict=True)]) < 8
-    assert _ulp_error(np.hypot(y, x), [MP.hypot(MP.mpf(u), MP.mpf(v)) for u, v in zip(y, x, strict=True)]) < 8
+    pairs = list(zip(y, x, strict=True))
+    exact = [MP.atan2(MP.mpf(u), MP.mpf(v)) for u, v in pairs]
+    assert _ulp_error(np.arctan2(y, x), exact) < LIBM_ULPS / 2
+    exact = [MP.hypot(MP.mpf(u), MP.mpf(v)) for u, v in pairs]
+    assert _ulp_error(np.hypot(y, x), exact) < LIBM_ULPS / 2

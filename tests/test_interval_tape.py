@@ -8,10 +8,16 @@ Three independent checks per random function and batch of boxes:
    bits, interpreting the same tape) does, or the enclosure is the whole line where the
    function is undefined;
 2. per instruction (via ``IntervalFunction.trace``): each operation's result contains the
-   rigorous (mpmath) image of the engine's own operand intervals and is at most a few dozen
-   ulps wider; by induction the whole evaluation is then sound and tight;
-3. whole function: the enclosure contains mpmath.iv's natural extension of the same tape, and
-   for smooth graphs agrees with it to 1e-9 relative to the largest intermediate magnitude.
+   rigorous (mpmath) image of the engine's own operand intervals, and lies within the
+   :func:`allowance`: that image widened by LIBM_ULPS + 8 ulps, plus the documented
+   conservative cases (critical-point margins of sin/cos/tan, atan2 off its monotone
+   regions, poison on overflow); by induction the whole evaluation is sound and tight;
+3. whole function: the enclosure contains mpmath.iv's natural extension of the same tape;
+   for smooth graphs it lies within the natural extension computed with the allowance, and
+   where that is well-conditioned it agrees with the natural extension to 1e-9 relative to
+   the largest intermediate magnitude.
+
+The number of points checked is printed at the end of the run (``interval tape: ...``).
 """
 
 from __future__ import annotations
@@ -39,15 +45,17 @@ IV.prec = 200
 MP = mpmath.MPContext()
 MP.prec = 200
 UNDEF = None  # an undefined value (domain violation somewhere)
+UNKNOWN = "unknown"  # an exact value beyond the float range: not checked
+_BIG = MP.mpf(arith.MAX)
 
 TIGHT_REL = (LIBM_ULPS + 8) * 2.0**-52
-TIGHT_ABS = 2.0**-1000
+TIGHT_ABS = 2.0**-880  # above the engine's absolute outward steps (16 x 2**-900)
 SLACK_REL = 2.0**-150
 SLACK_ABS = 2.0**-1070
 N_VARS = 3
 
 SETTINGS = settings(
-    max_examples=70,
+    max_examples=200,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
@@ -139,7 +147,7 @@ def graphs(draw: st.DrawFn, unary: list[str], binary: list[str], ifelse: bool) -
     nodes: list[Any] = [("var", i) for i in range(N_VARS)]
     nodes += [("const", c) for c in draw(st.lists(_constants, min_size=1, max_size=3))]
     common = [op for op in _COMMON if op in unary or op in binary]
-    n_ops = draw(st.integers(2, 28))
+    n_ops = max(draw(st.integers(2, 30)), draw(st.integers(2, 30)))  # favour larger
     for _ in range(n_ops):
         def operand() -> int:
             lo = draw(st.sampled_from([0, max(0, len(nodes) - 4)]))
@@ -153,7 +161,7 @@ def graphs(draw: st.DrawFn, unary: list[str], binary: list[str], ifelse: bool) -
         else:
             nodes.append((op, operand(), operand()))
     extra = draw(st.lists(st.integers(0, len(nodes) - 1), max_size=2))
-    return nodes, [len(nodes) - 1, *extra]
+    return nodes, [*range(max(0, len(nodes) - 3), len(nodes)), *extra]
 
 
 def build(graph: Any) -> Any:
@@ -174,6 +182,19 @@ def build(graph: Any) -> Any:
         else:
             sx.append(BINARY_SX[kind](sx[args[0]], sx[args[1]]))
     return ca.vertcat(*[sx[i] for i in outputs])
+
+
+def function_of(graph: Any) -> ca.Function:
+    """The cse'd SX function of a graph.
+
+    Graphs that CasADi folds into a non-finite constant (log(-1.5), exp(1e3)) are skipped:
+    the oracles cannot know the real value such a constant stands for (the engine's handling
+    of non-finite constants is tested separately)."""
+    f = ca.Function("g", [_X], [ca.cse(build(graph))])
+    for k in range(f.n_instructions()):
+        if f.instruction_id(k) == ca.OP_CONST:
+            assume(math.isfinite(f.instruction_constant(k)))
+    return f
 
 
 # ---------------------------------------------------------------------------------------------
@@ -209,7 +230,7 @@ def box_arrays(spec: list[list[tuple[float, float]]]) -> tuple[np.ndarray, np.nd
 def sample_points(lo: np.ndarray, hi: np.ndarray, n_random: int, seed: int) -> np.ndarray:
     """Corners and random points of each box: shape (boxes, points, vars)."""
     rng = np.random.default_rng(seed)
-    n_box, n_var = lo.shape
+    n_var = lo.shape[1]
     corners = np.array(np.meshgrid(*[[0.0, 1.0]] * n_var, indexing="ij")).reshape(n_var, -1).T
     t = np.concatenate([corners, rng.uniform(0, 1, (n_random, n_var))])
     pts = lo[:, None, :] + t[None, :, :] * (hi - lo)[:, None, :]
@@ -236,9 +257,23 @@ def _iv(x: tuple[Any, Any]) -> Any:
     return IV.mpf([x[0], x[1]])
 
 
-def _mono(fn: Callable[[Any], Any], x: tuple[Any, Any], increasing: bool = True) -> Any:
+def _mono(
+    fn: Callable[[Any], Any],
+    x: tuple[Any, Any],
+    increasing: bool = True,
+    floor: Any = None,
+    ceil: Any = None,
+) -> Any:
+    """Monotone function on end points, widened by 2**-190; clamped to the function's range
+    (``floor``, ``ceil``) so that the widening never leaves it (sqrt(sqrt([0, 0])) must not
+    see a negative lower bound)."""
     a, b = fn(x[0]), fn(x[1])
-    return _widen(a, b) if increasing else _widen(b, a)
+    lo, hi = _widen(a, b) if increasing else _widen(b, a)
+    if floor is not None:
+        lo = max(lo, floor)
+    if ceil is not None:
+        hi = min(hi, ceil)
+    return lo, hi
 
 
 def _has0(x: tuple[Any, Any]) -> bool:
@@ -318,11 +353,11 @@ def iv_op(op: int, args: list[Any], same: bool) -> Any:
     if op == ca.OP_INV:
         return UNDEF if _has0(x) else _ends(1 / _iv(x))
     if op == ca.OP_SQRT:
-        return UNDEF if x[0] < 0 else _mono(MP.sqrt, x)
+        return UNDEF if x[0] < 0 else _mono(MP.sqrt, x, floor=0)
     if op == ca.OP_EXP:
-        return _mono(MP.exp, x)
+        return _mono(MP.exp, x, floor=0)
     if op == ca.OP_EXPM1:
-        return _mono(MP.expm1, x)
+        return _mono(MP.expm1, x, floor=-1)
     if op == ca.OP_LOG:
         return UNDEF if x[0] <= 0 else _mono(MP.log, x)
     if op == ca.OP_LOG1P:
@@ -338,14 +373,15 @@ def iv_op(op: int, args: list[Any], same: bool) -> Any:
     if op in (ca.OP_ASIN, ca.OP_ACOS):
         if x[0] < -1 or x[1] > 1:
             return UNDEF
-        return _mono(MP.asin, x) if op == ca.OP_ASIN else _mono(MP.acos, x, False)
+        return _mono(MP.asin, x) if op == ca.OP_ASIN else _mono(MP.acos, x, False, floor=0)
     if op == ca.OP_TANH:
-        return _mono(MP.tanh, x)
+        return _mono(MP.tanh, x, floor=-1, ceil=1)
     if op == ca.OP_SINH:
         return _mono(MP.sinh, x)
     if op == ca.OP_COSH:
         mig, mag = _mig_mag(x)
-        return _widen(MP.cosh(mig), MP.cosh(mag))
+        lo, hi = _widen(MP.cosh(mig), MP.cosh(mag))
+        return max(lo, 1), hi
     if op == ca.OP_FABS:
         return _mig_mag(x)
     if op == ca.OP_FLOOR:
@@ -394,10 +430,12 @@ def iv_op(op: int, args: list[Any], same: bool) -> Any:
 
 def point_op(op: int, args: list[Any]) -> Any:
     """Exact value (200 bits) of one operation at a point; UNDEF outside its domain."""
-    if op == ca.OP_IF_ELSE_ZERO and args[0] is not UNDEF and args[0] == 0:
+    if op == ca.OP_IF_ELSE_ZERO and args[0] not in (UNDEF, UNKNOWN) and args[0] == 0:
         return MP.mpf(0)
     if any(a is UNDEF for a in args):
         return UNDEF
+    if any(a is UNKNOWN for a in args):
+        return UNKNOWN
     r = iv_op(op, [(a, a) for a in args], same=False)
     if r is UNDEF:
         return UNDEF
@@ -407,8 +445,16 @@ def point_op(op: int, args: list[Any]) -> Any:
     return (lo + hi) / 2  # a degenerate enclosure of width ~2**-190 relative
 
 
-def interpret(f: ca.Function, inputs: list[Any], op_fn: Callable[..., Any], interval: bool) -> Any:
-    """Run the tape of ``f`` with mpmath values: a list of outputs (nonzeros), each a list."""
+def interpret(
+    f: ca.Function,
+    inputs: list[Any],
+    op_fn: Callable[..., Any],
+    interval: bool,
+    overflow: list[bool] | None = None,
+) -> Any:
+    """Run the tape of ``f`` with mpmath values: a list of outputs (nonzeros), each a list.
+
+    ``overflow`` (interval mode): set to [True] if some value left the float range."""
     w: list[Any] = [None] * f.sz_w()
     outs: list[list[Any]] = [[MP.mpf(0)] * f.nnz_out(i) for i in range(f.n_out())]
     for k in range(f.n_instructions()):
@@ -423,9 +469,20 @@ def interpret(f: ca.Function, inputs: list[Any], op_fn: Callable[..., Any], inte
             c = MP.mpf(f.instruction_constant(k))
             w[o[0]] = (c, c) if interval else c
         elif interval:
-            w[o[0]] = op_fn(op, [w[i] for i in ins], len(ins) == 2 and ins[0] == ins[1])
+            r = op_fn(op, [w[i] for i in ins], len(ins) == 2 and ins[0] == ins[1])
+            if r is not UNDEF:
+                # beyond the float range the engine has overflowed: widen to infinity
+                # (this also keeps mpmath from reducing sin(10**1000) modulo pi)
+                lo, hi = r
+                if overflow is not None and max(abs(lo), abs(hi)) > _BIG:
+                    overflow[0] = True
+                lo = -MP.inf if lo < -_BIG else min(lo, _BIG)
+                hi = MP.inf if hi > _BIG else max(hi, -_BIG)
+                r = (lo, hi)
+            w[o[0]] = r
         else:
-            w[o[0]] = op_fn(op, [w[i] for i in ins])
+            r = op_fn(op, [w[i] for i in ins])
+            w[o[0]] = UNKNOWN if r not in (UNDEF, UNKNOWN) and abs(r) > _BIG else r
     return outs
 
 
@@ -450,7 +507,7 @@ def check_points(
     lo: np.ndarray,
     hi: np.ndarray,
     counter: Counter[str],
-    n_random: int = 24,
+    n_random: int = 56,
     n_exact: int = 3,
     seed: int = 0,
 ) -> None:
@@ -471,6 +528,8 @@ def check_points(
             where = f"output {o}[{j}] box {b} point {pts[b, p]!r}: CasADi {v[b, p, j]!r}"
             enc = f"[{elo[o][b, j]!r}, {ehi[o][b, j]!r}]"
             assert not np.isfinite(v[b, p, j]), f"{where} outside {enc}"
+            if exact is UNKNOWN:
+                continue
             if exact is UNDEF:
                 assert elo[o][b, j] == -math.inf and ehi[o][b, j] == math.inf, f"{where} {enc}"
             else:
@@ -482,6 +541,8 @@ def check_points(
             exact = interpret(f, x, point_op, interval=False)
             for o, out in enumerate(exact):
                 for j, e in enumerate(out):
+                    if e is UNKNOWN:
+                        continue
                     counter["exact points"] += 1
                     if e is UNDEF:
                         assert elo[o][b, j] == -math.inf and ehi[o][b, j] == math.inf
@@ -492,27 +553,56 @@ def check_points(
                         )
 
 
-def _tight(elo: float, ehi: float, ref: tuple[Any, Any]) -> bool:
+def _sound(elo: float, ehi: float, ref: tuple[Any, Any], scale: Any = None) -> bool:
+    """[elo, ehi] contains the exact image ``ref`` (up to the oracle's own slack, relative to
+    ``scale`` or to the bound itself); infinite exact ends must be matched."""
+    lo, hi = _mpf(elo), _mpf(ehi)
     ok = True
-    for e, r, sign in ((elo, ref[0], -1), (ehi, ref[1], 1)):
-        if MP.isfinite(r) and abs(r) < arith.MAX / 2:
-            tol = abs(r) * TIGHT_REL + TIGHT_ABS
-            ok = ok and bool(sign * (_mpf(e) - r) <= tol)
+    for e, r, sign in ((lo, ref[0], 1), (hi, ref[1], -1)):
+        if MP.isinf(r):
+            ok = ok and (e == r or sign * r > 0)  # -inf lower must be -inf; +inf lower: any
+        else:
+            slack = abs(r if scale is None else scale) * SLACK_REL + SLACK_ABS
+            ok = ok and bool(sign * (e - r) <= slack)
     return ok
 
 
-def _conservative(op: int, args: list[tuple[Any, Any]]) -> bool:
-    """Where the engine is documented to be wider than the exact image."""
-    if op == ca.OP_TAN:
+def _within(elo: float, ehi: float, allowed: tuple[Any, Any]) -> bool:
+    """[elo, ehi] inside the allowance (unbounded or beyond-float allowance ends: no limit)."""
+    ok = True
+    if MP.isfinite(allowed[0]) and abs(allowed[0]) < arith.MAX / 2:
+        ok = ok and bool(_mpf(elo) >= allowed[0])
+    if MP.isfinite(allowed[1]) and abs(allowed[1]) < arith.MAX / 2:
+        ok = ok and bool(_mpf(ehi) <= allowed[1])
+    return ok
+
+
+def _crit_margin(x: tuple[Any, Any], period: Any) -> Any:
+    """Twice the engine's critical-point margin of sin/cos/tan, in radians."""
+    t = max(abs(x[0]), abs(x[1])) / period
+    return 2 * period * (arith._CRIT_ABS + arith._CRIT_REL * t)
+
+
+def allowance(op: int, args: list[Any], same: bool) -> Any:
+    """The widest result the engine may return for one operation: the exact image of the
+    operands, with the documented conservative cases (sin/cos/tan see critical points within
+    their margin, atan2 gives [-pi, pi] off its monotone regions), widened by TIGHT_REL."""
+    if op in (ca.OP_SIN, ca.OP_COS, ca.OP_TAN) and args[0] is not UNDEF:
         x = args[0]
-        for t in x:
-            u = t / MP.pi - MP.mpf(0.5)
-            if abs(u - MP.nint(u)) < 1e-7:
-                return True
-    if op == ca.OP_ATAN2:
+        if MP.isfinite(x[0]) and MP.isfinite(x[1]):
+            m = _crit_margin(x, 2 * MP.pi if op != ca.OP_TAN else MP.pi)
+            args = [(x[0] - m, x[1] + m)]
+    if op == ca.OP_ATAN2 and UNDEF not in args:
         y, x = args
-        return not (x[0] > 0 or y[0] > 0 or y[1] < 0)
-    return False
+        if not (x[0] > 0 or y[0] > 0 or y[1] < 0):
+            return -MP.pi * (1 + TIGHT_REL), MP.pi * (1 + TIGHT_REL)
+    r = iv_op(op, args, same)
+    if r is UNDEF:
+        return r
+    return (
+        r[0] - abs(r[0]) * TIGHT_REL - TIGHT_ABS,
+        r[1] + abs(r[1]) * TIGHT_REL + TIGHT_ABS,
+    )
 
 
 def check_trace(f: ca.Function, F: IntervalFunction, lo: Any, hi: Any, n_boxes: int) -> int:
@@ -538,57 +628,78 @@ def check_trace(f: ca.Function, F: IntervalFunction, lo: Any, hi: Any, n_boxes: 
             if ref is UNDEF:
                 assert poisoned, f"{where}: should be poisoned, got [{rlo[b]!r}, {rhi[b]!r}]"
                 continue
+            allowed = allowance(op, mp_args, same)
             if poisoned:
                 unbounded = not (MP.isfinite(ref[0]) and MP.isfinite(ref[1]))
                 huge = max(abs(ref[0]), abs(ref[1])) > arith.MAX / 4
-                assert unbounded or huge or _conservative(op, mp_args), (
+                assert unbounded or huge or allowed is UNDEF, (
                     f"{where}: poisoned but the exact image is [{ref[0]}, {ref[1]}]"
                 )
                 continue
-            assert _mpf(rhi[b]) >= ref[1] - abs(ref[1]) * SLACK_REL - SLACK_ABS, (
-                f"{where}: UNSOUND upper {rhi[b]!r} < exact {ref[1]}"
+            assert _sound(rlo[b], rhi[b], ref), (
+                f"{where}: UNSOUND [{rlo[b]!r}, {rhi[b]!r}] misses exact [{ref[0]}, {ref[1]}]"
             )
-            assert _mpf(rlo[b]) <= ref[0] + abs(ref[0]) * SLACK_REL + SLACK_ABS, (
-                f"{where}: UNSOUND lower {rlo[b]!r} > exact {ref[0]}"
+            assert allowed is UNDEF or _within(rlo[b], rhi[b], allowed), (
+                f"{where}: [{rlo[b]!r}, {rhi[b]!r}] wider than allowed {allowed} "
+                f"(exact [{ref[0]}, {ref[1]}])"
             )
-            if not _conservative(op, mp_args):
-                assert _tight(rlo[b], rhi[b], ref), (
-                    f"{where}: [{rlo[b]!r}, {rhi[b]!r}] wider than exact [{ref[0]}, {ref[1]}]"
-                )
     return checked
+
+
+_DISCONTINUOUS = {
+    ca.OP_FLOOR, ca.OP_CEIL, ca.OP_SIGN, ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT,
+    ca.OP_AND, ca.OP_OR, ca.OP_IF_ELSE_ZERO,
+}
 
 
 def check_natural_extension(
     f: ca.Function, F: IntervalFunction, lo: np.ndarray, hi: np.ndarray, tight: bool
 ) -> None:
-    """Check 3: the enclosure contains mpmath.iv's natural extension of the same tape."""
+    """Check 3: the enclosure contains mpmath.iv's natural extension of the same tape, and
+    (``tight``) lies inside the natural extension computed with check 2's per-operation
+    :func:`allowance` instead of the exact image; where the allowance changes the result by
+    less than 1e-10 of the largest intermediate magnitude (a well-conditioned graph), the
+    engine must also agree with the natural extension to 1e-9 of it.
+
+    Skipped for tapes with discontinuous operations (floor, sign, comparisons, ...): there
+    the oracle's own 2**-190 widening can cross a jump that the engine, rightly, does not
+    (floor(cosh([0, 0])): the engine clamps cosh to >= 1 and gets [1, 1], the widened oracle
+    [0, 1]). Check 2 covers those operations rigorously, one at a time.
+    """
+    ops = {f.instruction_id(k) for k in range(f.n_instructions())}
+    if ops & _DISCONTINUOUS:
+        return
     elo, ehi = F(lo, hi)
     for b in range(lo.shape[0]):
         box = [[(_mpf(lo[b, i]), _mpf(hi[b, i])) for i in range(N_VARS)]]
         scale = [MP.mpf(1)]
 
-        def op_fn(op: int, args: list[Any], same: bool) -> Any:
+        def op_fn(op: int, args: list[Any], same: bool, scale: list[Any] = scale) -> Any:
             r = iv_op(op, args, same)
             if r is not UNDEF:
                 scale.extend(abs(t) for t in r if MP.isfinite(t))
             return r
 
-        ref = interpret(f, box, op_fn, interval=True)
+        overflow = [False]
+        ref = interpret(f, box, op_fn, interval=True, overflow=overflow)
+        wide = interpret(f, box, allowance, interval=True) if tight else ref
         s = max(scale)
         for o, out in enumerate(ref):
             for j, r in enumerate(out):
-                e_lo, e_hi = elo[o][b, j], ehi[o][b, j]
+                e_lo, e_hi = _mpf(elo[o][b, j]), _mpf(ehi[o][b, j])
+                where = f"output {o}[{j}] box {b}: [{e_lo}, {e_hi}] vs natural extension {r}"
                 if r is UNDEF:
-                    assert e_lo == -math.inf and e_hi == math.inf
+                    assert e_lo == -MP.inf and e_hi == MP.inf, where
                     continue
-                assert _mpf(e_lo) <= r[0] + s * SLACK_REL + SLACK_ABS, f"UNSOUND lower {o}[{j}]"
-                assert _mpf(e_hi) >= r[1] - s * SLACK_REL - SLACK_ABS, f"UNSOUND upper {o}[{j}]"
-                if tight and MP.isfinite(r[0]) and MP.isfinite(r[1]):
+                assert _sound(elo[o][b, j], ehi[o][b, j], r, s), f"UNSOUND: {where}"
+                w = wide[o][j]
+                # an overflow poisons the engine's value (documented): no tightness to check
+                if not tight or overflow[0] or not all(MP.isfinite(t) for t in (*r, *w)):
+                    continue
+                assert w[0] <= e_lo and e_hi <= w[1], f"too wide: {where}, allowance {w}"
+                if max(r[0] - w[0], w[1] - r[1]) <= s * 1e-10:
                     tol = s * 1e-9
-                    assert r[0] - _mpf(e_lo) <= tol and _mpf(e_hi) - r[1] <= tol, (
-                        f"output {o}[{j}] box {b}: [{e_lo!r}, {e_hi!r}] vs natural extension "
-                        f"[{r[0]}, {r[1]}] (scale {s})"
-                    )
+                    assert r[0] - e_lo <= tol and e_hi - r[1] <= tol, f"{where} (scale {s})"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -753,8 +864,39 @@ def test_broadcast_chunks_and_repeated_calls_agree() -> None:
     b_lo, b_hi = F([lo, np.full((10, 1), 0.5)], [hi, np.full((10, 1), 0.7)])
     c_lo, c_hi = F([lo, [0.5]], [hi, [0.7]])
     for o in range(2):
-        assert np.array_equal(a_lo[o], b_lo[o]) and np.array_equal(a_hi[o], c_hi[o])
-        assert np.array_equal(b_lo[o], c_lo[o])
+        assert np.array_equal(a_lo[o], b_lo[o]) and np.array_equal(a_hi[o], b_hi[o])
+        assert np.array_equal(b_lo[o], c_lo[o]) and np.array_equal(b_hi[o], c_hi[o])
+
+
+def test_row_recycling_memory_budget_and_batch_splitting_do_not_change_results() -> None:
+    q, qd, qdd, tau = planar_chain_torques(4)
+    x = ca.vertcat(q, qd, qdd)
+    f = ca.Function("j", [x], [ca.cse(ca.vertcat(tau, ca.vec(ca.jacobian(tau, x))))])
+    rng = np.random.default_rng(8)
+    lo = rng.uniform(-1, 1, (700, 12))
+    hi = lo + rng.uniform(0, 0.1, (700, 12))
+    ref = IntervalFunction(f)
+    assert ref.n_work_rows < ref.n_instructions / 3  # dead values' rows are reused
+    small = IntervalFunction(f, max_work_bytes=16 * ref.n_work_rows * 50, batch_elements=64)
+    budget = 16 * ref.n_work_rows * 50
+    assert small.chunk < 1024 and 16 * small.n_work_rows * small.chunk <= budget
+    assert small.n_batches > ref.n_batches
+    a_lo, a_hi = ref(lo, hi)
+    b_lo, b_hi = small(lo, hi)
+    assert np.array_equal(a_lo[0], b_lo[0]) and np.array_equal(a_hi[0], b_hi[0])
+    # trace() runs without recycling rows: the values it reports for the instructions that
+    # feed the outputs are the call's output numbers
+    steps = {s.instruction: s for s in ref.trace(lo[:5], hi[:5])}
+    find = f.sparsity_out(0).find()
+    for k in range(f.n_instructions()):
+        if f.instruction_id(k) != ca.OP_OUTPUT:
+            continue
+        slot = f.instruction_input(k)[0]
+        writer = max(j for j in steps if j < k and f.instruction_output(j)[0] == slot)
+        r_lo, r_hi = (np.broadcast_to(r, (5,)) for r in steps[writer].result)
+        col = find[f.instruction_output(k)[1]]
+        ok_lo = np.isnan(r_lo) | (r_lo == a_lo[0][:5, col])
+        assert np.all(ok_lo) and np.all(np.isnan(r_hi) | (r_hi == a_hi[0][:5, col]))
 
 
 def test_threads_do_not_share_work_arrays() -> None:
@@ -826,7 +968,8 @@ def test_free_variables_and_infinite_constants() -> None:
 def test_if_else_with_a_decided_condition_is_exact_branch() -> None:
     x = ca.SX.sym("x")
     f = ca.Function("f", [x], [ca.if_else(x > 0, ca.sqrt(x), -x)])
-    lo, hi = IntervalFunction(f)(np.array([[1.0], [-2.0], [-1.0]]), np.array([[4.0], [-1.0], [1.0]]))
+    F = IntervalFunction(f)
+    lo, hi = F(np.array([[1.0], [-2.0], [-1.0]]), np.array([[4.0], [-1.0], [1.0]]))
     assert 1.0 >= lo[0][0, 0] > 0.999 and 2.0 <= hi[0][0, 0] < 2.001
     assert 1.0 >= lo[0][1, 0] > 0.999 and 2.0 <= hi[0][1, 0] < 2.001
     # undecided and sqrt of negatives on the untaken side: undefined somewhere -> whole line

@@ -5,15 +5,20 @@ one element per box) and returns ``(lo, hi)``: an enclosure of the exact range o
 operation over the operand intervals. The rules that make the enclosures sound:
 
 * **Outward rounding.** After every inexact operation the lower bound is moved down and the
-  upper bound up by ``|x| * 2**-52 + 2**-1074`` (:func:`down`, :func:`up`). That is at least one
-  ulp of ``x`` (or one subnormal step), and the step itself is computed so that the result is
-  at or beyond the neighbouring float in *any* rounding mode, so it covers the <= 1 ulp error of
-  a correctly rounded ``+ - * /`` even if some library switched the FPU rounding mode.
+  upper bound up by ``|x| * 2**-52 + 2**-900`` (:func:`down`, :func:`up`). That is at least one
+  ulp of ``x``, and the step itself is computed so that the result is at or beyond the
+  neighbouring float in *any* rounding mode, so it covers the <= 1 ulp error of a correctly
+  rounded ``+ - * /`` even if some library switched the FPU rounding mode. The absolute term
+  only needs to be >= 2**-1074 (one subnormal step); it is 2**-900, a normal number, because
+  the bounds of values that are exactly 0 would otherwise be subnormals, and arithmetic on
+  subnormals is ~15x slower on x86 (measured: a dynamics tape ran 5x slower). The cost is a
+  width of ~1e-271 around zeros.
 * **libm slack.** numpy's transcendental functions (sin, cos, exp, log, tanh, pow, ...) are not
-  correctly rounded: glibc documents errors of 1-2 ulp, numpy's SIMD (SVML) kernels up to 4 ulp.
-  Their results are widened by :data:`LIBM_ULPS` = 16 ulps instead (:func:`down_libm`,
-  :func:`up_libm`); the test suite measures the actual error on the running machine and fails if
-  it ever exceeds half of that allowance.
+  correctly rounded: glibc's own tables list errors of 1-2 ulp on x86-64, and numpy's AVX-512
+  kernels (from Intel's SVML, numpy PR #19478) up to 4 ulp. Their results are widened by
+  :data:`LIBM_ULPS` = 16 ulps instead (:func:`down_libm`, :func:`up_libm`), which costs ~4e-15
+  relative width; the test suite measures the actual error on the running machine and fails
+  if it ever exceeds half of that allowance.
 * **Monotone pieces.** A function is evaluated at the end points only where it is monotone on
   the whole interval; sin/cos first test, conservatively, whether the interval may contain a
   critical point (see :func:`sin`), tan whether it may contain a pole, even functions (sq, cosh,
@@ -31,6 +36,9 @@ operation over the operand intervals. The rules that make the enclosures sound:
   - ``0 * inf`` and ``inf / inf`` inside ``mul``/``div`` (reachable only with unbounded operands):
     treated as the whole line, not as 0; conservative, and it costs no time on finite boxes;
   - a lower bound that overflows to ``+inf`` (or an upper bound to ``-inf``).
+
+  A subnormal result is not a problem for soundness (the absolute step covers it), only for
+  speed.
 
   :func:`resolve` turns poison into the whole line ``[-inf, inf]``;
   :class:`motionspec.interval.IntervalFunction` does that at its outputs.
@@ -52,10 +60,10 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "ABS_STEP",
     "EPS",
     "LIBM_ULPS",
     "MAX",
-    "TINY",
     "Array",
     "Interval",
     "acos",
@@ -113,13 +121,14 @@ __all__ = [
 Array = npt.NDArray[np.float64]
 Interval = tuple[Array, Array]
 
-#: Relative step of one ulp (2**-52) and the smallest subnormal (2**-1074).
+#: Relative outward step (one ulp: 2**-52) and absolute outward step (see the module docstring:
+#: any value >= 2**-1074 is sound; a normal number keeps zeros' bounds out of the subnormals).
 EPS = 2.0**-52
-TINY = 2.0**-1074
+ABS_STEP = 2.0**-900
 #: Slack, in ulps, allowed for numpy's (not correctly rounded) transcendental functions.
 LIBM_ULPS = 16
 _LIBM_REL = LIBM_ULPS * EPS
-_LIBM_ABS = LIBM_ULPS * TINY
+_LIBM_ABS = LIBM_ULPS * ABS_STEP
 MAX = float(np.finfo(np.float64).max)
 
 _NAN = math.nan
@@ -130,11 +139,13 @@ _HALF_PI_HI = math.nextafter(math.pi / 2, _INF)
 # The float nearest to 1/(2*pi) and 1/pi; their own error is covered by the margins below.
 _INV_2PI = 1.0 / (2.0 * math.pi)
 _INV_PI = 1.0 / math.pi
-# Margins (in turns) of the critical-point test of sin/cos/tan. The computed phase x/(2*pi)
-# is off by at most a few ulps of itself plus ~1e-17; these margins exceed that by >1000x.
-# Including a critical point that is really just outside the interval costs < 1e-16 in width.
+# Margins (in turns) of the critical-point test of sin/cos/tan. The computed phase
+# t = fl(x * fl(1/(2*pi))), shifted by c and by the margin, is off by at most ~4 ulps of t,
+# i.e. |t| * 9e-16, in any rounding mode: the relative margin is 11x that, the absolute one
+# covers small |t|. Including a critical point that lies just outside the interval costs
+# (2*pi*margin)**2 / 2 in width: < 1e-16 for |x| < 1e3, 1e-13 at |x| = 1e6.
 _CRIT_ABS = 1e-9
-_CRIT_REL = 1e-12
+_CRIT_REL = 1e-14
 
 
 # ---------------------------------------------------------------------------------------------
@@ -143,25 +154,25 @@ _CRIT_REL = 1e-12
 
 
 def down(x: Array) -> Array:
-    """Move ``x`` down by at least one ulp: ``x - (|x| * 2**-52 + 2**-1074)``.
+    """Move ``x`` down by at least one ulp: ``x - (|x| * 2**-52 + 2**-900)``.
 
     A lower bound of ``+inf`` becomes NaN (poison): the true value overflowed.
     """
     t = np.abs(x)
     t *= -EPS
-    t -= TINY
+    t -= ABS_STEP
     t += x
     return t
 
 
 def up(x: Array) -> Array:
-    """Move ``x`` up by at least one ulp: ``x + (|x| * 2**-52 + 2**-1074)``.
+    """Move ``x`` up by at least one ulp: ``x + (|x| * 2**-52 + 2**-900)``.
 
     An upper bound of ``-inf`` becomes NaN (poison).
     """
     t = np.abs(x)
     t *= EPS
-    t += TINY
+    t += ABS_STEP
     t += x
     return t
 
@@ -418,7 +429,8 @@ def pow_real(lo: Array, hi: Array, p: float) -> Interval:
     if math.isnan(p):
         nan = np.full(np.broadcast(lo, hi).shape, _NAN)
         return nan, nan.copy()
-    if p.is_integer() and abs(p) < 2.0**53:
+    # every float beyond 2**53 is an (even) integer: those take the integer rules too
+    if p.is_integer():
         return pow_int(lo, hi, int(p))
     if p > 0.0:
         rlo = np.maximum(down_libm(np.power(lo, p)), 0.0)
@@ -446,7 +458,8 @@ def pow(alo: Array, ahi: Array, blo: Array, bhi: Array) -> Interval:
 
     # integer point exponent, per box (exponents may differ between boxes)
     n = blo
-    is_int = (blo == bhi) & (np.floor(n) == n) & (np.abs(n) < 2.0**53)
+    is_int = (blo == bhi) & (np.floor(n) == n)  # finite: floor(inf) == inf, excluded below
+    is_int &= np.isfinite(n)
     n_safe = np.where(is_int, n, 2.0)
     even = np.fmod(n_safe, 2.0) == 0.0
     mig, mag = _mig_mag(alo, ahi)

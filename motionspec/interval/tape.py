@@ -23,7 +23,7 @@ Why hand-written
 
 Why sound
 ---------
-* Every inexact result is rounded outward by ``|x| * 2**-52 + 2**-1074``, which is at least
+* Every inexact result is rounded outward by ``|x| * 2**-52 + 2**-900``, which is at least
   one ulp in any rounding mode; numpy's transcendental functions get 16 ulps of slack, as they
   are not correctly rounded (the tests check the real error stays below half of that).
 * Functions are evaluated at end points only where monotone; sin/cos test for interior
@@ -61,6 +61,7 @@ Usage notes for callers
 from __future__ import annotations
 
 import functools
+import heapq
 import math
 import threading
 from collections import Counter
@@ -168,8 +169,21 @@ class _Group(NamedTuple):
 
     fn: Callable[..., Interval]
     args: tuple[slice | npt.NDArray[np.intp], ...]  # work rows of each operand, per member
-    out: slice  # work rows of the results (contiguous by construction)
+    out: slice | npt.NDArray[np.intp]  # work rows of the results
     param: Array | None  # per-member constant, shape (k, 1), for mul_const / div_const
+
+
+class _Plan(NamedTuple):
+    """Where every value lives in the work arrays, and the batches of one call."""
+
+    n_rows: int
+    input_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]]  # (rows, nonzeros)
+    const_rows: npt.NDArray[np.intp]
+    const_lo: Array
+    const_hi: Array
+    groups: list[_Group]
+    output_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]]  # (rows, nonzeros)
+    row: dict[int, int]  # value -> row
 
 
 class _Value(NamedTuple):
@@ -213,14 +227,20 @@ class IntervalFunction:
     output over every box. The tape is turned into single-assignment form and scheduled by
     level: the instructions of one level that use the same operation run as one numpy call
     over a (members x boxes) array, so the Python overhead is per (level, operation), not per
-    instruction. Soundness does not depend on the grouping: every operation is elementwise.
-    See the module docstring for why the enclosures are sound.
+    instruction. A value's work row is recycled once its last reader has run. Soundness does
+    not depend on the grouping: every operation is elementwise, and every batch reads only
+    values of lower levels. See the module docstring for why the enclosures are sound.
 
     Args:
         f: an SX function (``f.is_a("SXFunction")``); expand MX functions first.
-        chunk: boxes evaluated together; larger batches run in chunks of this many boxes.
-            It bounds the memory (2 x 8 bytes per tape value and box, kept per thread
-            between calls) and keeps the temporaries in cache; ~1,000 is fastest here.
+        chunk: boxes evaluated together; larger batches run in chunks of this many boxes
+            (~1,000 was fastest on a 2-core machine), fewer if the work arrays would exceed
+            ``max_work_bytes``.
+        max_work_bytes: memory budget of the work arrays (2 x 8 bytes per box and per value
+            alive at once; rows are recycled when their value is dead). They are kept per
+            thread between calls.
+        batch_elements: largest (members x boxes) block one numpy call works on; bigger
+            same-level groups are split (their temporaries stay in cache).
 
     Raises:
         TypeError: ``f`` is not an SX function.
@@ -228,7 +248,13 @@ class IntervalFunction:
             message names the ``casadi.OP_*`` operation).
     """
 
-    def __init__(self, f: casadi.Function, chunk: int = 1024) -> None:
+    def __init__(
+        self,
+        f: casadi.Function,
+        chunk: int = 1024,
+        max_work_bytes: int = 32 * 2**20,
+        batch_elements: int = 2**15,
+    ) -> None:
         if not isinstance(f, casadi.Function) or not f.is_a("SXFunction"):
             kind = f.class_name() if isinstance(f, casadi.Function) else type(f).__name__
             raise TypeError(
@@ -239,6 +265,8 @@ class IntervalFunction:
         if chunk < 1:
             raise ValueError(f"chunk must be >= 1, got {chunk}")
         self._chunk = int(chunk)
+        self._max_work_bytes = int(max_work_bytes)
+        self._batch_elements = int(batch_elements)
         self._local = threading.local()
         self._nnz_in = tuple(int(f.nnz_in(i)) for i in range(f.n_in()))
         self._numel_in = tuple(int(f.numel_in(i)) for i in range(f.n_in()))
@@ -303,58 +331,124 @@ class IntervalFunction:
                 )
             slot[outs[0]] = vid
 
-        # rows: inputs, constants, then the groups in level order (members consecutive)
+        # groups in level order; within a level, in order of first appearance
         by_group: dict[tuple[int, Any], list[int]] = {}
         for vid, v in enumerate(values):
             if v.fn is not None:
                 by_group.setdefault((v.level, v.key), []).append(vid)
-        order = [vid for vid, _, _ in inputs] + list(consts)
-        for key in sorted(by_group, key=lambda g: g[0]):  # stable: first appearance in level
-            order.extend(by_group[key])
-        row = {vid: r for r, vid in enumerate(order)}
+        self._levels = [by_group[key] for key in sorted(by_group, key=lambda g: g[0])]
+        self._inputs = inputs
+        self._consts = consts
+        self._outputs = outputs
+        self._values = values
+        # Boxes per chunk: as asked, unless the work arrays would exceed the memory budget;
+        # the batches are then split to the chunk (the row count barely depends on the split).
+        self._plan = self._layout(reuse=True)
+        per_box = 16 * max(self._plan.n_rows, 1)
+        chunk = max(1, min(self._chunk, self._max_work_bytes // per_box))
+        if chunk != self._chunk:
+            self._chunk = chunk
+            self._plan = self._layout(reuse=True)
+            per_box = 16 * max(self._plan.n_rows, 1)
+            self._chunk = max(1, min(chunk, self._max_work_bytes // per_box))
+        self._full_plan: _Plan | None = None  # one row per value, for trace(); built on demand
+        self._op_counts = counts
+        self._n_instructions = int(f.n_instructions())
 
-        self._n_rows = len(order)
-        self._input_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = []
-        for i in range(f.n_in()):
-            members = [(row[vid], nz) for vid, inp, nz in inputs if inp == i]
-            self._input_loads.append(
-                (
-                    np.asarray([r for r, _ in members], dtype=np.intp),
-                    np.asarray([nz for _, nz in members], dtype=np.intp),
-                )
-            )
-        self._const_rows = np.asarray([row[v] for v in consts], dtype=np.intp)
-        self._const_lo = np.asarray([lo for lo, _ in consts.values()], dtype=np.float64)
-        self._const_hi = np.asarray([hi for _, hi in consts.values()], dtype=np.float64)
+    def _layout(self, reuse: bool) -> _Plan:
+        """Assign work rows to the values and build the per-call plan.
 
-        self._groups: list[_Group] = []
-        for key in sorted(by_group, key=lambda g: g[0]):
-            members = by_group[key]
+        With ``reuse``, a row is recycled once the last batch that reads its value has run
+        (outputs live to the end): the work arrays then hold the largest set of values alive
+        at once instead of the whole tape (a Jacobian tape of 134,000 instructions needs
+        ~1/20 of the rows), which bounds memory and keeps the rows in cache.
+        """
+        values = self._values
+        # Split big batches: a batch's temporaries are (members x boxes) arrays, and past a
+        # few hundred kB they fall out of cache and cost page faults (measured: a 900-member
+        # product batch over 1,000 boxes ran at 190 ns per box-instruction).
+        per_batch = max(1, self._batch_elements // self._chunk)
+        groups = [
+            members[i : i + per_batch]
+            for members in self._levels
+            for i in range(0, len(members), per_batch)
+        ]
+        n_groups = len(groups)
+        last_use: dict[int, int] = {}
+        for g, members in enumerate(groups):
+            for m in members:
+                for a in values[m].args:
+                    last_use[a] = g
+        for vid in self._outputs.values():
+            last_use[vid] = n_groups
+        dying: dict[int, list[int]] = {}
+        for vid, g in last_use.items():
+            dying.setdefault(g, []).append(vid)
+
+        row: dict[int, int] = {}
+        free: list[int] = []  # heap of recycled rows
+        n_rows = 0
+
+        def alloc() -> int:
+            nonlocal n_rows
+            if free:
+                return heapq.heappop(free)
+            n_rows += 1
+            return n_rows - 1
+
+        for vid, _, _ in self._inputs:
+            row[vid] = alloc()
+        for vid in self._consts:
+            row[vid] = alloc()
+        plan_groups: list[_Group] = []
+        for g, members in enumerate(groups):
             first = values[members[0]]
-            out_rows = [row[m] for m in members]
             args = tuple(
                 _rows([row[values[m].args[p]] for m in members]) for p in range(len(first.args))
             )
+            # operands are freed only after the batch: outputs never alias its operands
+            for m in members:
+                row[m] = alloc()
+            out = _rows([row[m] for m in members])
             param = None
             if first.param is not None:
                 param = np.asarray([[values[m].param] for m in members], dtype=np.float64)
-            self._groups.append(
-                _Group(first.fn, args, slice(out_rows[0], out_rows[-1] + 1), param)
-            )
+            plan_groups.append(_Group(first.fn, args, out, param))
+            if reuse:
+                for vid in dying.get(g, ()):
+                    heapq.heappush(free, row[vid])
+                for m in members:
+                    if m not in last_use:  # computed but never read (dead code)
+                        heapq.heappush(free, row[m])
 
-        self._output_loads: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]] = []
-        for o in range(f.n_out()):
-            nzs = sorted(nz for (oo, nz) in outputs if oo == o)
-            self._output_loads.append(
+        input_loads = []
+        for i in range(self.n_in):
+            members_in = [(row[vid], nz) for vid, inp, nz in self._inputs if inp == i]
+            input_loads.append(
                 (
-                    np.asarray([row[outputs[(o, nz)]] for nz in nzs], dtype=np.intp),
+                    np.asarray([r for r, _ in members_in], dtype=np.intp),
+                    np.asarray([nz for _, nz in members_in], dtype=np.intp),
+                )
+            )
+        output_loads = []
+        for o in range(self.n_out):
+            nzs = sorted(nz for (oo, nz) in self._outputs if oo == o)
+            output_loads.append(
+                (
+                    np.asarray([row[self._outputs[(o, nz)]] for nz in nzs], dtype=np.intp),
                     np.asarray(nzs, dtype=np.intp),
                 )
             )
-        self._values = values
-        self._row = row
-        self._op_counts = counts
-        self._n_instructions = int(f.n_instructions())
+        return _Plan(
+            n_rows=n_rows,
+            input_loads=input_loads,
+            const_rows=np.asarray([row[v] for v in self._consts], dtype=np.intp),
+            const_lo=np.asarray([lo for lo, _ in self._consts.values()], dtype=np.float64),
+            const_hi=np.asarray([hi for _, hi in self._consts.values()], dtype=np.float64),
+            groups=plan_groups,
+            output_loads=output_loads,
+            row=row,
+        )
 
     @staticmethod
     def _specialise(
@@ -385,7 +479,7 @@ class IntervalFunction:
             return arith.div_const, (a,), finite[b], arith.div_const
         elif op in (casadi.OP_POW, casadi.OP_CONSTPOW) and b in finite:
             p = finite[b]
-            if p.is_integer() and abs(p) < 2.0**53:
+            if p.is_integer():  # every float beyond 2**53 is an even integer
                 n = int(p)
                 if n == 1:
                     return arith.identity, (a,), None, arith.identity
@@ -434,7 +528,17 @@ class IntervalFunction:
     @property
     def n_batches(self) -> int:
         """Number of numpy operation batches per call (groups of same-level instructions)."""
-        return len(self._groups)
+        return len(self._plan.groups)
+
+    @property
+    def n_work_rows(self) -> int:
+        """Rows of the work arrays: the most tape values alive at once (rows are recycled)."""
+        return self._plan.n_rows
+
+    @property
+    def chunk(self) -> int:
+        """Boxes evaluated together (as asked, or fewer to fit ``max_work_bytes``)."""
+        return self._chunk
 
     @property
     def op_counts(self) -> dict[str, int]:
@@ -480,41 +584,50 @@ class IntervalFunction:
         finding which instruction widens an enclosure, and for checking each operation
         against an oracle."""
         ins_lo, ins_hi, n = self._prepare(lo, hi, dense=True)
-        w_lo, w_hi = self._run(ins_lo, ins_hi, 0, n)
-        w_lo, w_hi = w_lo.copy(), w_hi.copy()  # the work arrays are reused by later calls
+        if self._full_plan is None:
+            self._full_plan = self._layout(reuse=False)
+        plan = self._full_plan
+        w_lo, w_hi = np.empty((plan.n_rows, n)), np.empty((plan.n_rows, n))
+        self._run(plan, ins_lo, ins_hi, 0, n, w_lo, w_hi)
         steps: list[TraceStep] = []
         for vid, v in enumerate(self._values):
-            r = self._row[vid]
-            args = tuple((w_lo[self._row[a]], w_hi[self._row[a]]) for a in v.operands)
+            r = plan.row[vid]
+            args = tuple((w_lo[plan.row[a]], w_hi[plan.row[a]]) for a in v.operands)
             name = op_name(int(self._f.instruction_id(v.instruction)))
             steps.append(TraceStep(v.instruction, name, args, (w_lo[r], w_hi[r])))
         return steps
 
     def _buffers(self, m: int) -> tuple[Array, Array]:
-        """Work arrays for ``m`` boxes. Chunk-sized ones are kept per thread and reused:
-        fresh multi-megabyte arrays cost page faults on every call (measured: 40% of the
-        time at 1,000 boxes). Larger ones (only :meth:`trace` asks) are not kept."""
-        if m > self._chunk:
-            return np.empty((self._n_rows, m)), np.empty((self._n_rows, m))
+        """Work arrays for ``m <= chunk`` boxes, kept per thread and reused: fresh
+        multi-megabyte arrays cost page faults on every call (measured: 40% of the time at
+        1,000 boxes). Their size is bounded by ``max_work_bytes``."""
         bufs = getattr(self._local, "buffers", None)
         if bufs is None:
-            bufs = (np.empty((self._n_rows, self._chunk)), np.empty((self._n_rows, self._chunk)))
+            shape = (self._plan.n_rows, self._chunk)
+            bufs = (np.empty(shape), np.empty(shape))
             self._local.buffers = bufs
         return bufs[0][:, :m], bufs[1][:, :m]
 
-    def _run(self, ins_lo: list[Array], ins_hi: list[Array], s: int, e: int) -> Interval:
-        """Evaluate the boxes ``s:e``; return the work arrays (rows x boxes), which are
-        reused by the next call on this thread."""
-        w_lo, w_hi = self._buffers(e - s)
-        for (rows, nzs), il, ih in zip(self._input_loads, ins_lo, ins_hi, strict=True):
+    @staticmethod
+    def _run(
+        plan: _Plan,
+        ins_lo: list[Array],
+        ins_hi: list[Array],
+        s: int,
+        e: int,
+        w_lo: Array,
+        w_hi: Array,
+    ) -> None:
+        """Evaluate the boxes ``s:e`` into the work arrays (rows x boxes) of ``plan``."""
+        for (rows, nzs), il, ih in zip(plan.input_loads, ins_lo, ins_hi, strict=True):
             if il.shape[1] != 1:
                 il, ih = il[:, s:e], ih[:, s:e]
             w_lo[rows] = il[nzs]
             w_hi[rows] = ih[nzs]
-        w_lo[self._const_rows] = self._const_lo[:, None]
-        w_hi[self._const_rows] = self._const_hi[:, None]
+        w_lo[plan.const_rows] = plan.const_lo[:, None]
+        w_hi[plan.const_rows] = plan.const_hi[:, None]
         with np.errstate(all="ignore"):
-            for fn, args, out, param in self._groups:
+            for fn, args, out, param in plan.groups:
                 if len(args) == 2:
                     a, b = args
                     r_lo, r_hi = fn(w_lo[a], w_hi[a], w_lo[b], w_hi[b])
@@ -526,16 +639,17 @@ class IntervalFunction:
                     r_lo, r_hi = fn(w_lo[a], w_hi[a], param)
                 w_lo[out] = r_lo
                 w_hi[out] = r_hi
-        return w_lo, w_hi
 
     def _evaluate(self, lo: Bounds, hi: Bounds, dense: bool) -> tuple[list[Array], list[Array]]:
         ins_lo, ins_hi, n = self._prepare(lo, hi, dense)
         outs_lo = [np.zeros((m, n)) for m in self._nnz_out]
         outs_hi = [np.zeros((m, n)) for m in self._nnz_out]
+        plan = self._plan
         for s in range(0, n, self._chunk):
             e = min(n, s + self._chunk)
-            w_lo, w_hi = self._run(ins_lo, ins_hi, s, e)
-            for (rows, nzs), olo, ohi in zip(self._output_loads, outs_lo, outs_hi, strict=True):
+            w_lo, w_hi = self._buffers(e - s)
+            self._run(plan, ins_lo, ins_hi, s, e, w_lo, w_hi)
+            for (rows, nzs), olo, ohi in zip(plan.output_loads, outs_lo, outs_hi, strict=True):
                 olo[nzs, s:e] = w_lo[rows]
                 ohi[nzs, s:e] = w_hi[rows]
         res_lo: list[Array] = []
