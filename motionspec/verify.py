@@ -12,11 +12,9 @@ URDF, independently of the enclosure code.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from motionspec import registry
@@ -28,7 +26,7 @@ from motionspec.constraints.joint_velocity import JointVelocity
 from motionspec.constraints.zmp import Zmp
 from motionspec.errors import Origin, SpecError
 from motionspec.motion import Motion
-from motionspec.sip.meta import CertificateMeta
+from motionspec.sip.problem import InequalityGraphs
 from motionspec.spec.model import FootSpec, TermSpec
 from motionspec.trajectory import BSplineBasis
 
@@ -53,7 +51,7 @@ class _Context:
 
 
 @dataclass(frozen=True)
-class ResultProblem:
+class ResultProblem(InequalityGraphs):
     """The inequalities of a result's ``limits`` over its motion, shaped like a Problem."""
 
     joints: tuple[str, ...]
@@ -66,28 +64,6 @@ class ResultProblem:
     @property
     def n_x(self) -> int:
         return len(self.x)
-
-    @cached_property
-    def point_function(self) -> ca.Function:
-        """``z -> (pointwise values, T * cost integrand)`` (see sip.nlp.pointwise_function)."""
-        from motionspec.sip.nlp import pointwise_function
-
-        return pointwise_function(self)
-
-    @cached_property
-    def certificate_function(self) -> tuple[ca.Function, CertificateMeta]:
-        """``z -> g`` (every pointwise term's certificate rows, ``g <= 0``) and their meta."""
-        from motionspec.sip.nlp import certificate_function
-
-        return certificate_function(self)
-
-    @property
-    def pointwise(self) -> tuple[Inequality, ...]:
-        return tuple(t for t in self.inequalities if not t.linear)
-
-    @property
-    def linear(self) -> tuple[Inequality, ...]:
-        return tuple(t for t in self.inequalities if t.linear)
 
 
 def _bad(path: str, field_path: str, problem: str) -> SpecError:

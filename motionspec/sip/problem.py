@@ -23,32 +23,13 @@ from motionspec.spec.model import TaskSpec, TermSpec
 from motionspec.trajectory import BSplineBasis
 
 
-@dataclass(frozen=True)
-class Problem:
-    """A compiled task: ``min cost(X) s.t. equalities(X) = 0, g(X, t) in bounds for all t``."""
+class InequalityGraphs:
+    """What the NLP and the backends read of a problem's inequalities: the pointwise and
+    linear terms, and the SX functions of one instant built from them (once).
 
-    task: TaskSpec
-    robot: RobotModel
-    ctx: BuildContext
-    costs: tuple[Cost, ...]
-    equalities: tuple[Equality, ...]
-    inequalities: tuple[Inequality, ...]
-
-    @property
-    def dynamics(self) -> Dynamics:
-        return self.ctx.dynamics
-
-    @property
-    def basis(self) -> BSplineBasis:
-        return self.ctx.basis
-
-    @property
-    def joints(self) -> tuple[str, ...]:
-        return self.ctx.joints
-
-    @property
-    def n_x(self) -> int:
-        return self.ctx.n_x
+    Shared by :class:`Problem` and the problem ``verify`` rebuilds from a result file; a
+    subclass provides ``inequalities``, ``costs``, ``joints`` and ``dynamics``.
+    """
 
     @cached_property
     def point_function(self) -> ca.Function:
@@ -73,6 +54,35 @@ class Problem:
     def linear(self) -> tuple[Inequality, ...]:
         """Inequalities made exact by linear rows on X (joint position, velocity, ...)."""
         return tuple(t for t in self.inequalities if t.linear)
+
+
+
+@dataclass(frozen=True)
+class Problem(InequalityGraphs):
+    """A compiled task: ``min cost(X) s.t. equalities(X) = 0, g(X, t) in bounds for all t``."""
+
+    task: TaskSpec
+    robot: RobotModel
+    ctx: BuildContext
+    costs: tuple[Cost, ...]
+    equalities: tuple[Equality, ...]
+    inequalities: tuple[Inequality, ...]
+
+    @property
+    def dynamics(self) -> Dynamics:
+        return self.ctx.dynamics
+
+    @property
+    def basis(self) -> BSplineBasis:
+        return self.ctx.basis
+
+    @property
+    def joints(self) -> tuple[str, ...]:
+        return self.ctx.joints
+
+    @property
+    def n_x(self) -> int:
+        return self.ctx.n_x
 
     def targets(self, overrides: dict[str, float] | None = None) -> Targets:
         """The task's named targets, optionally changed (unknown names are errors)."""
