@@ -947,8 +947,10 @@ def test_nan_inputs_give_the_whole_line_only_where_used() -> None:
     assert -2.0 >= lo[0][0, 1] > -2.001 and -1.0 <= hi[0][0, 1] < -0.999
     assert lo[0][0, 2] == 0.0 and hi[0][0, 2] == 0.0  # the NaN branch is never taken
     # [inf, inf] is not an interval of reals: unknown as well
-    lo, hi = F(np.array([[math.inf, 1.0]]), np.array([[math.inf, 1.0]]))
-    assert lo[0][0, 0] == -math.inf and hi[0][0, 0] == math.inf
+    G = IntervalFunction(ca.Function("g", [x], [ca.vertcat(ca.sin(x[0]), -x[0], ca.fmin(x[0], 1))]))
+    for bad in (math.inf, -math.inf):
+        lo, hi = G(np.array([[bad, 1.0]]), np.array([[bad, 1.0]]))
+        assert np.all(lo[0] == -math.inf) and np.all(hi[0] == math.inf)
 
 
 def test_free_variables_and_infinite_constants() -> None:
@@ -963,6 +965,28 @@ def test_free_variables_and_infinite_constants() -> None:
     assert (lo[1][0, 0], hi[1][0, 0]) == (-1.0, 1.0)
     assert (lo[2][0, 0], hi[2][0, 0]) == (1.0, 2.0)
     assert hi[3][0, 0] == math.inf
+
+
+def test_products_and_quotients_with_constants(counter: Counter[str]) -> None:
+    # constants on either side of * and / take the specialised path: check it against CasADi
+    x = ca.SX.sym("x")
+    consts = [2.5, -0.7, 3.0, -1e-3, 1e5, 0.1]
+    exprs = [e for c in consts for e in (x * c, c * x, x / c, c / x, c - x * c)]
+    f = ca.Function("f", [x], [ca.vertcat(*exprs)])
+    F = IntervalFunction(f)
+    lo = np.array([[-2.0], [0.3], [1.0], [-1e-3], [5.0]])
+    hi = np.array([[-1.0], [0.3], [4.0], [-1e-3], [5.5]])
+    elo, ehi = F(lo, hi)
+    t = np.linspace(0, 1, 101)
+    pts = (lo + t[None, :] * (hi - lo)).ravel()
+    vals = np.asarray(f.map(pts.size).call([pts[None, :]])[0]).T.reshape(5, 101, -1)
+    assert np.all((elo[0][:, None, :] <= vals) & (vals <= ehi[0][:, None, :]))
+    counter["CasADi points"] += vals.size
+    # and tight: a few ulps around the exact point values of the point boxes
+    for b in (1, 3):
+        exact = vals[b, 0]
+        assert np.allclose(elo[0][b], exact, rtol=1e-15, atol=0)
+        assert np.allclose(ehi[0][b], exact, rtol=1e-15, atol=0)
 
 
 def test_if_else_with_a_decided_condition_is_exact_branch() -> None:
