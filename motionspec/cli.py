@@ -445,7 +445,6 @@ def reach(
     guaranteed outer enclosure, and the range of one output at a level of another."""
     import json
 
-    from motionspec.reach import SEED_FIGURE_11
     from motionspec.reach import reach as run_reach
     from motionspec.replan import Replanner, _si_unit
     from motionspec.result import atomic_write_text, read_json
@@ -507,11 +506,6 @@ def reach(
             outer = span(*r.outer, first) if r.outer else "empty"
             _out.print(f"  {label:<12} NLP ends (witness motions) {nlp}; {smp}; "
                        f"guaranteed outer {outer}")
-        seed_ref = SEED_FIGURE_11
-        if task.name == seed_ref["task"] and names == seed_ref["outputs"]:
-            lo, hi = seed_ref["range"]
-            _out.print(f"  {'seed':<12} IROS 2009, fig. 11: {lo:g} < {first} < {hi:g} "
-                       f"{unit[first]} at {last} = {seed_ref['level']:g} {unit[last]}")
     _out.print(f"wrote {out}")
 
 

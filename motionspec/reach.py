@@ -357,7 +357,4 @@ def _full(replanner: Replanner, moving: np.ndarray) -> np.ndarray:
     return x
 
 
-#: The seed's answer (Lengagne et al., IROS 2009, figure 11) for its HOAP-3 kick: with
-#: h = 3 cm only -1 cm < x < 1.7 cm is reachable from its box. Printed next to ours.
-SEED_FIGURE_11: dict[str, Any] = {"task": "hoap3_kick", "outputs": ("ball.x", "ball.height"),
-                                  "level": 0.03, "range": (-0.01, 0.017)}
+

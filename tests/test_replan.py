@@ -268,7 +268,7 @@ def test_cli_reach_writes_json(kick_box: Path, tmp_path: Path) -> None:
     run = invoke("reach", str(kick_box), "--outputs", "ball.x,ball.height", "--height", "3cm",
                  "-o", str(out), "--samples", "200", "--replan-samples", "20", "--splits", "6")
     assert run.exit_code == 0, run.stderr
-    assert "IROS 2009, fig. 11" in run.stdout
+    assert "guaranteed outer" in run.stdout
     doc = json.loads(out.read_text(encoding="utf-8"))
     assert doc["outputs"] == ["ball.x", "ball.height"]
     assert doc["replannable"]["range_at_level"]["nlp"] is not None
