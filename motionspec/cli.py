@@ -352,6 +352,10 @@ def _parse_sets(items: list[str], replanner) -> dict[str, float]:
     return out
 
 
+def _names(csv_names: str | None) -> list[str] | None:
+    return [n.strip() for n in csv_names.split(",") if n.strip()] if csv_names else None
+
+
 @app.command()
 def replan(
     box: Annotated[Path, typer.Argument(help="certified box JSON (motionspec inflate)")],
@@ -363,6 +367,9 @@ def replan(
     closest: Annotated[bool, typer.Option(
         "--closest", help="if the targets are unreachable, re-plan to the closest reachable "
                           "ones instead of failing (exit 3)")] = False,
+    equalities: Annotated[str | None, typer.Option(
+        help="comma-separated task equalities to keep (default: all); the seed's re-planning "
+             "keeps only those whose targets change, e.g. --equalities ball_contact")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Re-plan the box's motion to new targets, inside the certified box (milliseconds).
@@ -381,7 +388,7 @@ def replan(
         out = _output_path(output)
         doc = read_json(box)
         start = time.perf_counter()
-        replanner = Replanner.from_document(doc, box)
+        replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
         build = time.perf_counter() - start
         requested = _parse_sets(sets or [], replanner)
         sol = replanner.replan(requested, closest=closest)
@@ -439,6 +446,9 @@ def reach(
     splits: Annotated[int, typer.Option(help="2^splits sub-boxes for the enclosure", min=0,
                                         max=18)] = 12,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    equalities: Annotated[str | None, typer.Option(
+        help="comma-separated task equalities to keep (default: all); the seed's re-planning "
+             "keeps only those whose targets change, e.g. --equalities ball_contact")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Map the task outputs (contact point, ...) the certified box can reach: samples, a
@@ -452,7 +462,7 @@ def reach(
     with _errors():
         out = _output_path(output)
         doc = read_json(box)
-        replanner = Replanner.from_document(doc, box)
+        replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
         task = replanner.problem.task
         names = tuple(n.strip() for n in outputs.split(",")) if outputs else tuple(task.targets)
         for n in names:

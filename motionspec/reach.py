@@ -223,7 +223,8 @@ def reach(replanner: Replanner, outputs: Sequence[str], level: float | None = No
     # Outputs and the other equalities as SX of the moving parameters in X units.
     start = time.perf_counter()
     rows = replanner.output_rows(outputs)
-    y, p, h, _ = residual_graph(replanner.problem, replanner.x_star, replanner.index)
+    y, p, h, _ = residual_graph(replanner.problem, replanner.x_star, replanner.index,
+                                keep=replanner.keep)
     names = replanner.target_names
     out = ca.vertcat(*[h[r] + p[names.index(n)] for r, n in zip(rows, outputs, strict=True)])
     out = ca.substitute(out, p, ca.DM.zeros(p.numel()))

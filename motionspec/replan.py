@@ -183,8 +183,17 @@ class Replanner:
 
     def __init__(self, problem: Problem, x_star: np.ndarray,
                  parameters: Sequence[BoxParameter], weights: np.ndarray | None = None,
-                 source: Path | None = None, doc: dict[str, Any] | None = None) -> None:
+                 source: Path | None = None, doc: dict[str, Any] | None = None,
+                 equalities: Sequence[str] | None = None) -> None:
         self.problem = problem
+        labels = [eq.label for eq in problem.equalities]
+        unknown = [name for name in (equalities or ()) if name not in labels]
+        if unknown:
+            raise SpecError("--equalities", f"unknown equality {unknown[0]!r}",
+                            f"name one of {', '.join(labels)}")
+        # The seed's re-planning (IROS 2009, eq. 14) keeps only the equalities it changes;
+        # None keeps every equality of the task.
+        self.keep = tuple(equalities) if equalities else None
         self.x_star = np.array(x_star, dtype=float)
         self.parameters = tuple(parameters)
         self.source = source
@@ -218,16 +227,21 @@ class Replanner:
     # ------------------------------------------------------------------ construction
 
     @classmethod
-    def from_file(cls, path: str | Path, weights: np.ndarray | None = None) -> Replanner:
-        """Read a box file, re-load and re-compile its task, build the NLP once."""
+    def from_file(cls, path: str | Path, weights: np.ndarray | None = None,
+                  equalities: Sequence[str] | None = None) -> Replanner:
+        """Read a box file, re-load and re-compile its task, build the NLP once.
+
+        ``equalities`` names the task equalities to keep (default: all of them).
+        """
         from motionspec.result import read_json
 
         path = Path(path)
-        return cls.from_document(read_json(path), path, weights)
+        return cls.from_document(read_json(path), path, weights, equalities)
 
     @classmethod
     def from_document(cls, doc: dict[str, Any], path: str | Path,
-                      weights: np.ndarray | None = None) -> Replanner:
+                      weights: np.ndarray | None = None,
+                      equalities: Sequence[str] | None = None) -> Replanner:
         """Like :meth:`from_file` from an already read box document (``path``: its file)."""
         from motionspec.result import task_of
         from motionspec.sip.problem import compile_task
@@ -269,7 +283,8 @@ class Replanner:
         if not params:
             raise SpecError(Origin(where, None, "inflate.parameters"), "no moving parameter",
                             "regenerate the box file")
-        replanner = cls(problem, x_star, params, weights, source=path, doc=doc)
+        replanner = cls(problem, x_star, params, weights, source=path, doc=doc,
+                        equalities=equalities)
         replanner._check_contract(doc, where)
         return replanner
 
@@ -309,7 +324,8 @@ class Replanner:
     def _build(self) -> None:
         """The SX graph of every equality residual as a function of (u, targets), once."""
         m = len(self.index)
-        u, p, h, comps = residual_graph(self.problem, self.x_star, self.index, self.weights)
+        u, p, h, comps = residual_graph(self.problem, self.x_star, self.index, self.weights,
+                                        self.keep)
         jac_u = ca.jacobian(h, u)
         jac_p = ca.jacobian(h, p)
         structural = np.zeros(h.numel(), dtype=bool)
@@ -608,7 +624,7 @@ class Replanner:
 
 
 def residual_graph(problem: Problem, x_star: np.ndarray, index: np.ndarray,
-                   weights: np.ndarray | None = None
+                   weights: np.ndarray | None = None, keep: Sequence[str] | None = None
                    ) -> tuple[ca.SX, ca.SX, ca.SX, list[tuple[str, str, float, float | str]]]:
     """Every equality residual as one SX graph of the moving parameters and the targets.
 
@@ -627,6 +643,8 @@ def residual_graph(problem: Problem, x_star: np.ndarray, index: np.ndarray,
         x[int(i)] = u[k] if weights is None else float(x_star[i]) + float(weights[k]) * u[k]
     rows, comps = [], []
     for eq in problem.equalities:
+        if keep is not None and eq.label not in keep:
+            continue
         q, qd, _ = trajectory(problem, x, np.array([eq.at]))
         rows.append(eq.residual(q, qd, targets))
         for name, entry in zip(eq.components, eq.target_entries(), strict=True):

@@ -275,3 +275,29 @@ def test_cli_reach_writes_json(kick_box: Path, tmp_path: Path) -> None:
     assert doc["sub_boxes"]["count"] == 64
     run = invoke("reach", str(kick_box), "--outputs", "ball.z", "-o", str(out))
     assert run.exit_code == 2 and "valid targets: ball.height, ball.x" in run.stderr
+
+
+def test_seed_replan_on_the_sagittal_kick(tmp_path: Path) -> None:
+    """The seed's re-plan (ball at 1.5 cm, 3 cm high), with its formulation (eq. 14: only
+    the contact equality kept), from the six-parameter box of the sagittal kick."""
+    from motionspec.inflate import inflate, inflate_spec
+    from motionspec.plan import plan
+    from motionspec.result import plan_document
+    from motionspec.spec import load_task
+
+    task = load_task(Path(__file__).resolve().parents[1] / "tasks" / "hoap3_kick_sagittal.yaml")
+    result = plan(task)
+    assert result.certified
+    plan_path = tmp_path / "plan.json"
+    write_json(plan_document(result, plan_path), plan_path)
+    spec = dataclasses.replace(inflate_spec(result.problem), tolerance=0.1)
+    box = inflate(result.problem, result.x, spec)
+    assert box.check.status == "certified"
+    box_path = tmp_path / "box.json"
+    write_json(box_document(json.loads(plan_path.read_text()), box, result.problem, box_path,
+                            plan_path), box_path)
+    replanner = Replanner.from_file(box_path, equalities=["ball_contact"])
+    sol = replanner.solve(SEED_TARGET)
+    assert sol.ok and sol.in_box and sol.residual <= RESIDUAL_TOL
+    m = margins(result.problem, sol.x, np.linspace(0.0, 1.0, 5001))
+    assert all(v > 0 for v in m.worst.values()), m.worst
