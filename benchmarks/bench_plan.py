@@ -38,6 +38,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from _machine import cpu_model  # benchmarks/ is on sys.path when a script runs
+
 ROOT = Path(__file__).resolve().parents[1]
 TASK = ROOT / "tasks" / "hoap3_kick.yaml"
 TASK_ARG = "tasks/hoap3_kick.yaml"  # as the README's command writes it, run from ROOT
@@ -163,14 +165,7 @@ def _run_cli(tmp: Path, k: int, extra: list[str]) -> tuple[float, float]:
 
 
 def machine() -> dict:
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     try:
         import casadi
 
