@@ -39,6 +39,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+from _machine import cpu_model  # benchmarks/ is on sys.path when a script runs
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK_ARG = "tasks/hoap3_kick.yaml"
@@ -66,16 +67,6 @@ def _load() -> str:
         return " / ".join(f"{v:.2f}" for v in os.getloadavg())
     except OSError:
         return "?"
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
 
 
 def _pct(values_ms: np.ndarray) -> dict[str, float]:
@@ -110,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     raw: dict = {"machine": {
         "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-        else os.cpu_count(), "cpu": _cpu(), "python": platform.python_version(),
+        else os.cpu_count(), "cpu": cpu_model(), "python": platform.python_version(),
         "casadi": casadi.__version__, "platform": platform.platform()},
         "load_start": _load()}
     m = raw["machine"]

@@ -189,18 +189,25 @@ def box_bounds(doc: dict, problem: ResultProblem, path: str) -> tuple[np.ndarray
     return x_lo, x_hi
 
 
-def sample_box(motion: Motion, problem: ResultProblem, x_lo: np.ndarray, x_hi: np.ndarray,
-               motions: int, samples: int, seed: int = 0) -> DenseReport:
-    """Dense sampling of random motions in the box and of all its corners (up to 2^10)."""
+def box_motions(x_star: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray, motions: int,
+                seed: int = 0) -> list[np.ndarray]:
+    """``motions`` random decision vectors of the box, then all its corners (up to 2^10)."""
     rng = np.random.default_rng(seed)
     moving = np.flatnonzero(x_hi > x_lo)
     xs = [x_lo + rng.uniform(size=len(x_lo)) * (x_hi - x_lo) for _ in range(motions)]
     if len(moving) <= 10:
         for corner in range(2 ** len(moving)):
-            x = problem.x.copy()
+            x = x_star.copy()
             bits = (corner >> np.arange(len(moving))) & 1
             x[moving] = np.where(bits, x_hi[moving], x_lo[moving])
             xs.append(x)
+    return xs
+
+
+def sample_box(motion: Motion, problem: ResultProblem, x_lo: np.ndarray, x_hi: np.ndarray,
+               motions: int, samples: int, seed: int = 0) -> DenseReport:
+    """Dense sampling of random motions in the box and of all its corners (up to 2^10)."""
+    xs = box_motions(problem.x, x_lo, x_hi, motions, seed)
     total: DenseReport | None = None
     basis, n = problem.basis, len(problem.joints)
     for x in xs:

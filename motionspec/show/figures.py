@@ -90,19 +90,11 @@ def _curves(motion: Motion, frame: str | None, s: np.ndarray) -> Curves:
 def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
               seed: int = 0) -> Envelope:
     """Min/max over ``motions`` random motions of the box and all its corners (up to 2^10)."""
-    from motionspec.verify import box_bounds, problem_from_result
+    from motionspec.verify import box_bounds, box_motions, problem_from_result
 
     problem = problem_from_result(motion, str(path))
     x_lo, x_hi = box_bounds(motion.doc, problem, str(path))
-    rng = np.random.default_rng(seed)
-    xs = [x_lo + rng.uniform(size=len(x_lo)) * (x_hi - x_lo) for _ in range(motions)]
-    moving = np.flatnonzero(x_hi > x_lo)
-    if len(moving) <= 10:
-        for corner in range(2 ** len(moving)):
-            x = problem.x.copy()
-            bits = (corner >> np.arange(len(moving))) & 1
-            x[moving] = np.where(bits, x_hi[moving], x_lo[moving])
-            xs.append(x)
+    xs = box_motions(problem.x, x_lo, x_hi, motions, seed)
     s = np.linspace(0.0, 1.0, BOX_SAMPLES)
     basis, n = problem.basis, len(problem.joints)
     q_lo = q_hi = z_lo = z_hi = f_lo = f_hi = None
