@@ -212,7 +212,8 @@ def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
     dur = problem.task.duration
     lbx = np.full(problem.n_x, -np.inf)
     ubx = np.full(problem.n_x, np.inf)
-    lbx[0], ubx[0] = dur.min, dur.max
+    pad = SAFETY * (dur.max - dur.min)  # IPOPT relaxes bounds too: stay strictly inside
+    lbx[0], ubx[0] = dur.min + pad, dur.max - pad
     return Nlp(x, p, cost, g_all, grad_f, jac_g, hess_lag, np.concatenate(lbg), np.concatenate(ubg),
                lbx, ubx, samples, tuple(blocks))
 
