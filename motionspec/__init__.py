@@ -8,7 +8,6 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from motionspec.errors import (
-    CertificationError,
     MotionspecError,
     RobotError,
     SolveError,
@@ -17,7 +16,6 @@ from motionspec.errors import (
 )
 
 __all__ = [
-    "CertificationError",
     "MotionspecError",
     "RobotError",
     "SolveError",

@@ -54,7 +54,3 @@ class UnreachableError(MotionspecError):
     """Replanning targets outside what the certified box can reach (exit code 3)."""
 
     exit_code = 3
-
-
-class CertificationError(MotionspecError):
-    """A certificate could not be established within its budget."""

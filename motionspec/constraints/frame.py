@@ -14,10 +14,11 @@ _AT = {"type": "number", "minimum": 0, "maximum": 1,
        "description": "normalised time s = t / T"}
 
 
-class _FrameEquality(Equality):
+class FrameEquality(Equality):
     """Components of a frame quantity, in the support sole frame, equal given values."""
 
     output: ClassVar[int]
+    axis_names: ClassVar[tuple[str, ...]] = ("x", "y", "z")
 
     def __init__(self, spec, ctx) -> None:
         super().__init__(spec, ctx)
@@ -26,7 +27,7 @@ class _FrameEquality(Equality):
             raise SpecError(spec.origin, f"frame: {self.frame!r} is not a link of the robot",
                             "name a URDF link that moves with the planned joints")
         value = spec.params["value"]
-        self.axes = tuple(a for a in "xyz" if a in value)
+        self.axes = tuple(a for a in self.axis_names if a in value)
         self.entries = [value[a] for a in self.axes]
         self.components = tuple(f"{self.frame}.{self.type.split('_')[1]}.{a}"
                                 for a in self.axes)
@@ -35,13 +36,18 @@ class _FrameEquality(Equality):
     def target_entries(self) -> list[float | str]:
         return list(self.entries)
 
-    def residual(self, q: Any, qd: Any, targets: Targets) -> Any:
+    def quantities(self, q: Any, qd: Any) -> dict[str, Any]:
+        """Each axis's value (named as in ``axis_names``) from the frame kinematics."""
         out = self._fun(q, qd)[self.output]
-        return ca.vertcat(*[out["xyz".index(a)] - targets.value(e)
+        return {a: out[k] for k, a in enumerate(self.axis_names)}
+
+    def residual(self, q: Any, qd: Any, targets: Targets) -> Any:
+        values = self.quantities(q, qd)
+        return ca.vertcat(*[values[a] - targets.value(e)
                             for a, e in zip(self.axes, self.entries, strict=True)])
 
 
-class FramePosition(_FrameEquality):
+class FramePosition(FrameEquality):
     """Position (m) of ``frame`` at ``at``, in the support sole frame."""
 
     type: ClassVar[str] = "frame_position"
@@ -54,7 +60,7 @@ class FramePosition(_FrameEquality):
     }
 
 
-class FrameVelocity(_FrameEquality):
+class FrameVelocity(FrameEquality):
     """Linear velocity (m/s) of ``frame`` at ``at``, in the support sole frame."""
 
     type: ClassVar[str] = "frame_velocity"

@@ -7,13 +7,12 @@ from typing import Any, ClassVar
 import casadi as ca
 
 from motionspec.constraints._schema import quantity
-from motionspec.constraints.base import Equality, Targets
-from motionspec.errors import SpecError
+from motionspec.constraints.frame import FrameEquality
 
 _ANGLES = ("roll", "pitch", "yaw")
 
 
-class FrameOrientation(Equality):
+class FrameOrientation(FrameEquality):
     """Roll, pitch and/or yaw (rad) of ``frame`` at ``at``, relative to the support sole.
 
     The angles are the x-y-z fixed-axis (URDF ``rpy``) angles of the frame's rotation in the
@@ -34,27 +33,13 @@ class FrameOrientation(Equality):
         "additionalProperties": False,
     }
 
-    def __init__(self, spec, ctx) -> None:
-        super().__init__(spec, ctx)
-        self.frame = spec.params["frame"]
-        if self.frame not in ctx.dynamics.tree.frames:
-            raise SpecError(spec.origin, f"frame: {self.frame!r} is not a link of the robot",
-                            "name a URDF link that moves with the planned joints")
-        value = spec.params["value"]
-        self.axes = tuple(a for a in _ANGLES if a in value)
-        self.entries = [value[a] for a in self.axes]
-        self.components = tuple(f"{self.frame}.{a}" for a in self.axes)
-        self._fun = ctx.dynamics.frame(self.frame)
+    output: ClassVar[int] = 2
+    axis_names: ClassVar[tuple[str, ...]] = _ANGLES
 
-    def target_entries(self) -> list[float | str]:
-        return list(self.entries)
-
-    def residual(self, q: Any, qd: Any, targets: Targets) -> Any:
-        r = self._fun(q, qd)[2]
-        angles = {
+    def quantities(self, q: Any, qd: Any) -> dict[str, Any]:
+        r = self._fun(q, qd)[self.output]
+        return {
             "roll": ca.atan2(r[2, 1], r[2, 2]),
             "pitch": ca.atan2(-r[2, 0], ca.sqrt(r[0, 0] ** 2 + r[1, 0] ** 2)),
             "yaw": ca.atan2(r[1, 0], r[0, 0]),
         }
-        return ca.vertcat(*[angles[a] - targets.value(e)
-                            for a, e in zip(self.axes, self.entries, strict=True)])
