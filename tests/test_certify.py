@@ -175,3 +175,12 @@ def test_points_checked_report():
     """Keep the count visible in the test log (pytest -rP shows it)."""
     print(f"enclosure soundness: {CHECKED['points']} sampled values checked")
     assert CHECKED["points"] > 0
+
+
+def test_taylor_sums_stay_rigorous_under_cancellation():
+    """1 + 1e16 - 1e16 is 0 in floats; the enclosure of the exact sum 1 must contain 1."""
+    from motionspec.backends.taylor import _add
+
+    one, big = np.array([1.0]), np.array([1e16])
+    lo, hi = _add((one, one), (big, big), (-big, -big))
+    assert lo[0] <= 1.0 <= hi[0]

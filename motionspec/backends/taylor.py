@@ -39,12 +39,15 @@ def _mul(a_lo, a_hi, b_lo, b_hi):
 
 
 def _add(*terms):
-    lo = sum(t[0] for t in terms)
-    hi = sum(t[1] for t in terms)
-    # n - 1 additions, each within half an ulp of the exact sum: widen by n - 1 ulps.
-    for _ in range(len(terms) - 1):
-        lo, hi = outward(lo, hi)
+    """Sum of intervals, rounded outward after every addition.
+
+    Each addition's error is half an ulp of *its own* result, which can be far larger than
+    an ulp of the final sum when terms cancel: the widening must follow every step.
+    """
+    lo, hi = terms[0]
     with np.errstate(invalid="ignore"):
+        for t_lo, t_hi in terms[1:]:
+            lo, hi = outward(lo + t_lo, hi + t_hi)
         bad = np.isnan(lo) | np.isnan(hi)
     return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
 
