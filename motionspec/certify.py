@@ -89,8 +89,12 @@ def linear_excess(problem, x_lo: np.ndarray, x_hi: np.ndarray) -> dict[str, floa
     return out
 
 
-def _excess(upper_b: np.ndarray) -> np.ndarray:
-    return np.where(np.isnan(upper_b), np.inf, upper_b)
+def _excess(upper_b: np.ndarray, intervals: np.ndarray, windows: np.ndarray) -> np.ndarray:
+    """Upper bounds as excesses: NaN counts as unbounded; a row whose window does not
+    overlap the interval has nothing to prove there (-inf). Intervals are split at the
+    window edges, so an interval overlaps a window only if it lies inside it."""
+    outside = ((intervals[:, 1:2] <= windows[:, 0]) | (intervals[:, 0:1] >= windows[:, 1]))
+    return np.where(outside, -np.inf, np.where(np.isnan(upper_b), np.inf, upper_b))
 
 
 def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
@@ -110,6 +114,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     comps, fams = meta.labels, meta.families
     if not backend.verified:
         raise ValueError(f"backend {backend.name!r} gives samples, not enclosures")
+    windows = np.array(meta.windows, dtype=float).reshape(-1, 2)
     ivs = partition(problem, intervals)
     k = len(ivs)
     blo = np.tile(np.asarray(x_lo, dtype=float), (k, 1))
@@ -121,7 +126,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     while len(ivs):
         enc = backend.enclose(blo, bhi, ivs)
         count += len(ivs)
-        ex = _excess(enc.upper)
+        ex = _excess(enc.upper, ivs, windows)
         good = (ex <= 0).all(axis=1)
         out_of_budget = count >= max_pieces or (deadline is not None
                                                 and time.perf_counter() > deadline)

@@ -18,6 +18,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from motionspec.errors import MotionspecError, SpecError
@@ -36,7 +37,9 @@ _out = Console(highlight=False, soft_wrap=True)
 
 
 def _fail(exc: MotionspecError) -> None:
-    _err.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
+    # Escaped: a message may quote text in brackets (a fix such as pip install
+    # 'motionspec[robots]'), which rich would otherwise take for markup and drop.
+    _err.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -77,14 +80,14 @@ def _output_path(path: Path, flag: str = "-o") -> Path:
     return path
 
 
-def _margin_table(title: str, margins: dict[str, Any], units: dict[str, str]) -> Table:
+def _margin_table(title: str, margins: dict[str, Any]) -> Table:
     table = Table(title=title, title_justify="left")
     for col in ("family", "worst margin", "where", "s", "violations"):
         table.add_column(col, justify="right" if col != "family" else "left")
     for family, m in margins.items():
         if family == "samples":
             continue
-        table.add_row(family, f"{m['worst_margin']:+.4g} {units.get(family, '')}",
+        table.add_row(family, f"{m['worst_margin']:+.4g} {m.get('unit', '')}",
                       m["component"], f"{m['s']:.4f}", str(m["violations"]))
     return table
 
@@ -157,10 +160,10 @@ def plan(
     worst_eq = max((abs(r) for e in result.residuals for r in e["residual"]), default=0.0)
     _out.print(f"equalities: worst residual {worst_eq:.2e}")
     _out.print(_margin_table(f"margins on the {len(result.samples)}-point grid",
-                             doc["margins"]["grid"], UNITS))
+                             doc["margins"]["grid"]))
     _out.print(_margin_table(f"margins on {doc['margins']['dense']['samples']} dense samples "
                              "(between grid points: not guaranteed by a grid plan)",
-                             doc["margins"]["dense"], UNITS))
+                             doc["margins"]["dense"]))
     cert = doc.get("certificate")
     if cert:
         fams = ", ".join(f"{f} {v:+.3g} {CERT_UNITS.get(f, '')}"

@@ -22,11 +22,13 @@ class Margins:
     where: dict[str, tuple[str, float]]  # family -> (component, s)
     violations: dict[str, int]  # family -> number of (instant, component) pairs violated
     samples: int
+    units: dict[str, str]
 
     def as_dict(self) -> dict:
         return {
             family: {"worst_margin": self.worst[family], "component": self.where[family][0],
-                     "s": self.where[family][1], "violations": self.violations[family]}
+                     "s": self.where[family][1], "violations": self.violations[family],
+                     "unit": self.units[family]}
             for family in self.worst
         } | {"samples": self.samples}
 
@@ -63,16 +65,23 @@ def margins(problem: Problem, x: np.ndarray, s: np.ndarray) -> Margins:
     worst: dict[str, float] = {}
     where: dict[str, tuple[str, float]] = {}
     count: dict[str, int] = {}
+    units: dict[str, str] = {}
+    s = np.asarray(s, dtype=float)
     for term in problem.inequalities:
         v = values[term.label]
         m = np.minimum(term.upper - v, v - term.lower)
+        s0, s1 = term.window
+        m = np.where(((s >= s0) & (s <= s1))[:, None], m, np.inf)  # outside its window: free
+        if not np.isfinite(m).any():
+            continue
         i, c = np.unravel_index(int(np.argmin(m)), m.shape)
         fam = term.family
+        units[fam] = term.unit
         if fam not in worst or m[i, c] < worst[fam]:
             worst[fam] = float(m[i, c])
             where[fam] = (term.components[c], float(s[i]))
         count[fam] = count.get(fam, 0) + int(np.sum(m < 0))
-    return Margins(worst, where, count, len(s))
+    return Margins(worst, where, count, len(s), units)
 
 
 def equality_residuals(problem: Problem, x: np.ndarray,

@@ -273,12 +273,14 @@ def linearized_weights(problem: Problem, x_star: np.ndarray,
     upper = np.concatenate([t.upper for t in problem.pointwise])
     rows, rhs = [], []
     idx = list(indices)
-    for si in s:
+    for si, active in zip(s, problem.active_components(s), strict=True):
         d = lift_matrix(problem, si)
         v = np.asarray(point(d @ x_star)[0]).ravel()
         j = np.asarray(jac(d @ x_star)) @ d[:, idx]
-        rows += [j, -j]
-        rhs += [upper - v, v - lower]
+        for a, b in ((j, upper - v), (-j, v - lower)):
+            keep = active & np.isfinite(b)
+            rows.append(a[keep])
+            rhs.append(b[keep])
     for term in problem.linear:
         lr = term.linear_rows()
         rows.append(lr.A[:, idx])

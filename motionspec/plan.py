@@ -52,9 +52,10 @@ class PlanResult:
         return bool(self.certificate and self.certificate.get("certified"))
 
 
-def grid_samples(n: int) -> np.ndarray:
-    """``n`` evenly spaced normalised instants including both ends."""
-    return np.linspace(0.0, 1.0, n)
+def grid_samples(n: int, breaks: np.ndarray = ()) -> np.ndarray:
+    """``n`` evenly spaced normalised instants including both ends, plus ``breaks`` (the
+    inequalities' window edges, so that a window's bound is sampled where it starts)."""
+    return np.union1d(np.linspace(0.0, 1.0, n), breaks)
 
 
 def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = None,
@@ -77,7 +78,7 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     times["compile"] = time.perf_counter() - start
 
     n = points or task.backend.points
-    samples = grid_samples(n)
+    samples = grid_samples(n, problem.time_breaks)
     say(f"building the NLP ({problem.n_x} parameters, {n} grid points; the first run of a "
         "task compiles its kernels, about a minute)")
     start = time.perf_counter()

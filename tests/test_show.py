@@ -90,7 +90,7 @@ def test_html_self_contained(plan_report) -> None:
     n_points = len(frames["positions"][0])
     assert all(len(f) == n_points for f in frames["positions"])
     assert all(0 <= i < n_points for seg in frames["segments"] for i in seg)
-    assert len(frames["kick"]) == 60 and frames["ball"] is not None
+    assert len(frames["swing"]) == 60 and frames["marker"] is not None
     # The support sole origin is the world origin: the lowest body sits above it.
     assert min(p[2] for p in frames["positions"][0]) > -1e-6
 

@@ -125,11 +125,15 @@ def local_time(problem: Problem, span: int, s_lo: np.ndarray,
 
 
 def partition(problem: Problem, k: int) -> np.ndarray:
-    """About ``k`` equal time intervals, split at the knots: array (K, 2) of s."""
+    """About ``k`` equal time intervals, split at the knots and at the inequalities' window
+    edges (``problem.time_breaks``): array (K, 2) of s."""
     spans = problem.basis.spans
     per = max(1, round(k / len(spans)))
+    breaks = problem.time_breaks
     out = []
     for lo, hi in spans:
         edges = np.linspace(lo, hi, per + 1)
+        inside = breaks[(breaks > lo) & (breaks < hi)]
+        edges = np.union1d(edges, inside)
         out.extend(itertools.pairwise(edges))
     return np.array(out)

@@ -34,3 +34,25 @@ def xyz(unit: str) -> dict[str, Any]:
         "additionalProperties": False,
         "minProperties": 1,
     }
+
+
+#: Keys every inequality takes besides its own; :class:`~motionspec.constraints.base.Inequality`
+#: adds them to each plugin's ``params_schema``.
+INEQUALITY_KEYS: dict[str, Any] = {
+    "during": {
+        "type": "array",
+        "items": {"type": "number", "minimum": 0, "maximum": 1},
+        "minItems": 2,
+        "maxItems": 2,
+        "description": "normalised time window [s0, s1], s0 < s1, in which the bound must "
+                       "hold (default: the whole motion, [0, 1])",
+    },
+    "reserve": {
+        "type": "number",
+        "minimum": 0,
+        "exclusiveMaximum": 0.5,
+        "description": "plan with both bounds pulled inwards by this fraction of their span; "
+                       "certificates use the real bounds, so a box inflated around the plan "
+                       "has room on every side",
+    },
+}

@@ -3,10 +3,11 @@
 A term says what it *is*; how it is evaluated (sampled on a grid, enclosed over time
 intervals, made linear in the coefficients) is the compiler's and the backends' business.
 
-- An :class:`Inequality` bounds values ``lower <= value <= upper`` for every t in [0, T].
-  It gives either ``state_values`` (a function of the robot state at one instant, enclosed by
-  the backends) or ``linear_rows`` (rows ``lower <= A X <= upper`` on the decision vector
-  that imply the bound for all t, e.g. B-spline convex hulls).
+- An :class:`Inequality` bounds values ``lower <= value <= upper`` for every t in [0, T]
+  (or in a window ``during: [s0, s1]`` of normalised time). It gives either
+  ``state_values`` (a function of the robot state at one instant, enclosed by the backends)
+  or ``linear_rows`` (rows ``lower <= A X <= upper`` on the decision vector that imply the
+  bound for all t, e.g. B-spline convex hulls).
 - An :class:`Equality` gives a residual at one normalised instant ``at``.
 - A :class:`Cost` gives an integrand; the compiler integrates it over [0, T].
 
@@ -24,6 +25,7 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 
+from motionspec.constraints._schema import INEQUALITY_KEYS
 from motionspec.dynamics import Dynamics
 from motionspec.errors import SpecError
 from motionspec.spec.model import FootSpec, TaskSpec, TermSpec
@@ -145,16 +147,67 @@ class Term:
 
 
 class Inequality(Term):
-    """``lower <= value <= upper`` for every instant of the motion."""
+    """``lower <= value <= upper`` for every instant of the motion, or of its window.
+
+    Every inequality also takes the keys of ``INEQUALITY_KEYS``: ``during`` (the window, for
+    pointwise terms) and ``reserve`` (a planning margin). They are added to each subclass's
+    ``params_schema`` when the class is defined, so a plugin gets them without declaring them.
+    """
 
     kind: ClassVar[str] = "inequality"
     family: ClassVar[str]
+    #: Unit of the values and bounds, for reports (SI: "m", "rad", "N m", ...).
+    unit: ClassVar[str] = ""
     #: True when the term gives ``linear_rows`` (exact for all t) instead of ``state_values``.
     linear: ClassVar[bool] = False
 
     components: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        schema = cls.params_schema
+        properties = schema.get("properties", {})
+        if not all(key in properties for key in INEQUALITY_KEYS):
+            cls.params_schema = {**schema, "properties": {**INEQUALITY_KEYS, **properties}}
+
+    def __init__(self, spec: TermSpec, ctx: BuildContext) -> None:
+        super().__init__(spec, ctx)
+        s0, s1 = self.window
+        if not 0.0 <= s0 < s1 <= 1.0:
+            raise SpecError(spec.origin, f"during: [{s0}, {s1}] is not a time window",
+                            "give [s0, s1] with 0 <= s0 < s1 <= 1 (normalised time)")
+        if self.linear and "during" in spec.params:
+            raise SpecError(spec.origin, f"during: {self.type} holds over the whole motion",
+                            "remove 'during' (windows apply to state-dependent inequalities)")
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """The normalised time window ``(s0, s1)`` in which the bounds hold."""
+        s0, s1 = self.spec.params.get("during", (0.0, 1.0))
+        return float(s0), float(s1)
+
+    @property
+    def reserve(self) -> float:
+        """Fraction of each bound's span the planner keeps free (0: plan to the limit)."""
+        return float(self.spec.params.get("reserve", 0.0))
+
+    def planning_bounds(self, safety: float) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds the planner uses: pulled inwards by ``safety + reserve`` of each span.
+
+        A one-sided bound (the other infinite) has no span; ``safety`` then scales the bound's
+        magnitude (at least 1 unit) and a reserve is refused, since no fraction is defined.
+        """
+        span = self.upper - self.lower
+        finite = np.isfinite(span)
+        if self.reserve and not finite.all():
+            raise SpecError(self.spec.origin, "reserve: needs two-sided bounds",
+                            "move the one-sided bound itself instead of reserving a margin")
+        bound = np.where(np.isfinite(self.lower), self.lower, self.upper)
+        pad = np.where(finite, (safety + self.reserve) * np.where(finite, span, 0.0),
+                       safety * np.maximum(np.abs(bound), 1.0))
+        return self.lower + pad, self.upper - pad
 
     def state_values(self, state: State) -> ca.SX | None:
         """Values at one instant as a function of the state, or None if not pointwise."""

@@ -19,6 +19,7 @@ class JointPosition(Inequality):
 
     type: ClassVar[str] = "joint_position"
     family: ClassVar[str] = "position"
+    unit: ClassVar[str] = "rad"
     linear: ClassVar[bool] = True
     params_schema: ClassVar[dict] = {
         "type": "object",

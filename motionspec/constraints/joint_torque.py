@@ -20,6 +20,7 @@ class JointTorque(Inequality):
 
     type: ClassVar[str] = "joint_torque"
     family: ClassVar[str] = "torque"
+    unit: ClassVar[str] = "N m"
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {

@@ -20,6 +20,7 @@ class JointVelocity(Inequality):
 
     type: ClassVar[str] = "joint_velocity"
     family: ClassVar[str] = "velocity"
+    unit: ClassVar[str] = "rad/s"
     linear: ClassVar[bool] = True
     params_schema: ClassVar[dict] = {
         "type": "object",

@@ -21,6 +21,7 @@ class Zmp(Inequality):
 
     type: ClassVar[str] = "zmp"
     family: ClassVar[str] = "zmp"
+    unit: ClassVar[str] = "m"
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {

@@ -3,7 +3,7 @@
 Everything is computed from the result file alone through :class:`motionspec.motion.Motion`:
 joint trajectories against ``limits.position``, the ZMP against ``limits.zmp`` (the seed's
 figures 5 and 6), for a box the envelope of its motions from samples (figure 9) and of the
-kicking foot's x(t) (figure 10), the reachable outputs of a reach file (figure 11) and the
+moving foot's x(t) (figure 10), the reachable outputs of a reach file (figure 11) and the
 certificate's per-constraint largest upper bounds.
 """
 
@@ -37,7 +37,7 @@ class Curves:
     t: np.ndarray  # s
     q: np.ndarray  # (n_joints, n) rad
     zmp: np.ndarray  # (2, n) m
-    foot_x: np.ndarray | None  # (n,) m, or None without a kicking frame
+    foot_x: np.ndarray | None  # (n,) m, or None without a moving frame
 
 
 @dataclass
@@ -59,7 +59,7 @@ class ShowData:
     path: Path
     motion: Motion
     curves: Curves
-    kick_frame: str | None
+    moving_frame: str | None
     envelope: Envelope | None = None
     reach: dict[str, Any] | None = None
     figures: dict[str, Figure] = field(default_factory=dict)
@@ -69,8 +69,8 @@ class ShowData:
         return self.motion.doc
 
 
-def kick_frame(doc: dict[str, Any]) -> str | None:
-    """The frame named by the task's equalities (the kicking foot), if any."""
+def moving_frame(doc: dict[str, Any]) -> str | None:
+    """The frame the task's equalities place (a kicking or swing foot), if any."""
     for eq in doc.get("task", {}).get("spec", {}).get("equalities", []) or []:
         if isinstance(eq, dict) and isinstance(eq.get("frame"), str):
             return eq["frame"]
@@ -119,7 +119,7 @@ def load(path: str | Path, reach: str | Path | None = None,
     """Rebuild the motion of a result file and sample what the figures need."""
     path = Path(path)
     motion = Motion.from_file(path)
-    frame = kick_frame(motion.doc)
+    frame = moving_frame(motion.doc)
     if frame is not None and frame not in motion.dynamics.tree.frames:
         frame = None
     data = ShowData(path, motion, _curves(motion, frame, np.linspace(0, 1, SAMPLES)), frame)
@@ -252,8 +252,21 @@ def fig_envelope(data: ShowData) -> Figure:
     return fig
 
 
+def _x_targets(doc: dict[str, Any], frame: str | None) -> dict[str, float]:
+    """Named targets that set ``frame``'s x position in the task (e.g. a ball or a landing)."""
+    targets = doc.get("task", {}).get("targets", {})
+    out = {}
+    for eq in doc.get("task", {}).get("spec", {}).get("equalities", []) or []:
+        if isinstance(eq, dict) and eq.get("type") == "frame_position" \
+                and eq.get("frame") == frame and isinstance(eq.get("value"), dict):
+            name = eq["value"].get("x")
+            if isinstance(name, str) and name in targets:
+                out[name] = float(targets[name])
+    return out
+
+
 def fig_foot(data: ShowData) -> Figure:
-    """The kicking foot's x(t) and, for a box, its envelope (seed's figure 10)."""
+    """The moving foot's x(t) and, for a box, its envelope (seed's figure 10)."""
     c, m = data.curves, data.motion
     fig, ax = plt.subplots(figsize=(7, 3.8))
     s_plan = c.t / m.duration
@@ -262,12 +275,11 @@ def fig_foot(data: ShowData) -> Figure:
         ax.fill_between(data.envelope.s, 100 * lo, 100 * hi, color="C1", alpha=0.3,
                         label=f"envelope of {data.envelope.motions} motions of the box")
     ax.plot(s_plan, 100 * c.foot_x, color="C1", lw=1.5, label=data.doc["kind"])
-    targets = data.doc.get("task", {}).get("targets", {})
-    if "ball.x" in targets:
-        ax.axhline(100 * targets["ball.x"], color="k", ls=":", lw=1, label="ball.x")
+    for name, value in _x_targets(data.doc, data.moving_frame).items():
+        ax.axhline(100 * value, color="k", ls=":", lw=1, label=name)
     ax.set_xlabel("s = t / T")
-    ax.set_ylabel(f"{data.kick_frame} x (cm)")
-    ax.set_title(f"kicking foot {data.kick_frame}: x in the support sole frame")
+    ax.set_ylabel(f"{data.moving_frame} x (cm)")
+    ax.set_title(f"moving foot {data.moving_frame}: x in the support sole frame")
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
@@ -337,7 +349,7 @@ def figures(data: ShowData) -> dict[str, Figure]:
     out = {"joints": fig_joints(data), "zmp": fig_zmp(data)}
     if data.envelope is not None:
         out["envelope"] = fig_envelope(data)
-    if data.kick_frame is not None:
+    if data.moving_frame is not None:
         out["foot"] = fig_foot(data)
     if data.reach is not None:
         out["reach"] = fig_reach(data)

@@ -28,7 +28,7 @@ def _r(a: np.ndarray) -> list:
 
 def animation_frames(data: ShowData, frames: int = FRAMES) -> dict[str, Any]:
     """World positions (m, support sole frame) of every body origin at ``frames`` instants,
-    the segments to draw, both sole rectangles and the ball."""
+    the segments to draw, both sole rectangles and the target point."""
     motion = data.motion
     tree = motion.dynamics.tree
     q_sym = ca.SX.sym("q", motion.dynamics.nq)
@@ -47,14 +47,14 @@ def animation_frames(data: ShowData, frames: int = FRAMES) -> dict[str, Any]:
     z = data.doc["limits"]["zmp"]
     (x0, x1), (y0, y1) = z["x"], z["y"]
     corners = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=float)
-    kick: list = []
-    ball = None
-    if data.kick_frame is not None:
-        fun = motion.dynamics.frame(data.kick_frame)
+    swing: list = []
+    marker = None
+    if data.moving_frame is not None:
+        fun = motion.dynamics.frame(data.moving_frame)
         for i in range(frames):
             p, _, rot, _ = fun(q[:, i], qd[:, i])
             p, rot = np.asarray(p).ravel(), np.asarray(rot)
-            kick.append(_r(p + corners @ rot.T))
+            swing.append(_r(p + corners @ rot.T))
         targets = data.doc.get("task", {}).get("targets", {})
         contact = next((eq for eq in data.doc["task"]["spec"].get("equalities", [])
                         if isinstance(eq.get("value"), dict)
@@ -64,10 +64,10 @@ def animation_frames(data: ShowData, frames: int = FRAMES) -> dict[str, Any]:
             qq, qqd, _ = motion.state(np.array([at]))
             p = np.asarray(fun(qq[:, 0], qqd[:, 0])[0]).ravel()
             radius = 0.02
-            ball = {"center": _r(p + np.array([radius, 0.0, radius * 0.5])), "radius": radius,
+            marker = {"center": _r(p + np.array([radius, 0.0, radius * 0.5])), "radius": radius,
                     "s": at}
     return {"t": _r(s * motion.duration), "positions": pos, "segments": segments,
-            "support": _r(corners), "kick": kick, "ball": ball,
+            "support": _r(corners), "swing": swing, "marker": marker,
             "bodies": [b.name for b in tree.bodies] + [n for n, _, _ in extra]}
 
 
@@ -173,10 +173,10 @@ _SCRIPT = r"""
     ctx.clearRect(0, 0, cv.width, cv.height);
     ground();
     polygon(D.support, 'rgba(60,120,220,0.35)', '#3c78dc');
-    if (D.kick.length) { polygon(D.kick[frame], 'rgba(240,140,40,0.35)', '#f08c28'); }
-    if (D.ball) {
-      var c = project(D.ball.center);
-      ctx.beginPath(); ctx.arc(c[0], c[1], Math.max(2, c[2] * D.ball.radius), 0, 2 * Math.PI);
+    if (D.swing.length) { polygon(D.swing[frame], 'rgba(240,140,40,0.35)', '#f08c28'); }
+    if (D.marker) {
+      var c = project(D.marker.center);
+      ctx.beginPath(); ctx.arc(c[0], c[1], Math.max(2, c[2] * D.marker.radius), 0, 2 * Math.PI);
       ctx.fillStyle = 'rgba(230,60,60,0.8)'; ctx.fill();
     }
     var P = D.positions[frame];

@@ -82,7 +82,7 @@ def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
     duration = z[3 * n]
     state = State(problem.dynamics, z[:n], z[n:2 * n] / duration,
                   z[2 * n:3 * n] / duration**2)
-    g, labels, fams, comp, scale = [], [], [], [], []
+    g, labels, fams, comp, scale, windows = [], [], [], [], [], []
     offset = 0
     for term in problem.pointwise:
         rows = term.certificate_rows(state)
@@ -91,10 +91,12 @@ def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
         fams += list(rows.families or (term.family,) * len(rows.labels))
         comp += [offset + c for c in rows.component]
         scale += rows.scale
+        windows += [term.window] * len(rows.labels)
         offset += len(term.components)
     fun = ca.Function("certificate", [z], [ca.cse(ca.vertcat(*g)) if g else ca.SX(0, 1)],
                       ["z"], ["g"])
-    return fun, CertificateMeta(tuple(labels), tuple(fams), tuple(comp), tuple(scale))
+    return fun, CertificateMeta(tuple(labels), tuple(fams), tuple(comp), tuple(scale),
+                                tuple(windows))
 
 
 def lift_matrix(problem: Problem, s: float) -> np.ndarray:
@@ -170,19 +172,23 @@ def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
     n_eq = row
     for k, term in enumerate(problem.inequalities):
         if term.linear:
-            rows = term.linear_rows(SAFETY)
+            rows = term.linear_rows(SAFETY + term.reserve)
             add("linear", k, ca.mtimes(_sparse(rows.A), x), rows.lower, rows.upper)
     n_smooth = row
     n_comp = point.size1_out(0)
     if n_comp and n_grid:
-        lower = np.concatenate([t.lower for t in problem.pointwise])
-        upper = np.concatenate([t.upper for t in problem.pointwise])
-        shrink = SAFETY * (upper - lower) + (0.0 if tightening is None else tightening)
+        bounds = [t.planning_bounds(SAFETY) for t in problem.pointwise]
+        lower = np.concatenate([lo for lo, _ in bounds])
+        upper = np.concatenate([hi for _, hi in bounds])
+        shrink = np.zeros((n_grid, n_comp)) if tightening is None else tightening
         z_grid = ca.reshape(ca.mtimes(d_grid, x), nz, n_grid)
         values, _ = point.map(n_grid)(z_grid)
-        # Column-major vec: sample after sample, each with all components.
-        shrink = np.broadcast_to(shrink, (n_grid, n_comp))
-        add("pointwise", -1, values, (lower + shrink).ravel(), (upper - shrink).ravel())
+        # Column-major vec: sample after sample, each with all components. A component
+        # outside its window at a sample is left free there.
+        active = problem.active_components(samples)
+        lbg_grid = np.where(active, lower + shrink, -np.inf)
+        ubg_grid = np.where(active, upper - shrink, np.inf)
+        add("pointwise", -1, values, lbg_grid.ravel(), ubg_grid.ravel())
     g_all = ca.vertcat(*g)
     lam_g = ca.MX.sym("lam_g", row)
 

@@ -55,6 +55,20 @@ class InequalityGraphs:
         """Inequalities made exact by linear rows on X (joint position, velocity, ...)."""
         return tuple(t for t in self.inequalities if t.linear)
 
+    def active_components(self, s: np.ndarray) -> np.ndarray:
+        """(len(s), n_values) booleans: which pointwise value components hold at each instant
+        (their term's window ``during`` contains it)."""
+        s = np.asarray(s, dtype=float).reshape(-1, 1)
+        windows = np.array([t.window for t in self.pointwise
+                            for _ in t.components]).reshape(-1, 2)
+        return (s >= windows[:, 0]) & (s <= windows[:, 1])
+
+    @property
+    def time_breaks(self) -> np.ndarray:
+        """Window edges inside (0, 1): time partitions and grids split there, so every
+        interval lies inside or outside each window."""
+        edges = {e for t in self.pointwise for e in t.window if 0.0 < e < 1.0}
+        return np.array(sorted(edges), dtype=float)
 
 
 @dataclass(frozen=True)
@@ -136,6 +150,8 @@ def compile_task(task: TaskSpec) -> Problem:
     inequalities = tuple(
         _build_term(t, "inequalities", ctx, "inequality") for t in task.inequalities
     )
+    for term in inequalities:
+        term.planning_bounds(0.0)  # a reserve it cannot honour fails here, not at solve time
     for eq in equalities:
         for entry in eq.target_entries():
             if isinstance(entry, str) and entry not in task.targets:
