@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import platform
+from datetime import UTC, datetime
 from pathlib import Path
 
 
@@ -14,3 +17,13 @@ def cpu_model() -> str:
     except OSError:
         pass
     return "unknown"
+
+
+def machine_info() -> dict:
+    """Date, cores this process may use, CPU, Python, CasADi and platform, for a report."""
+    import casadi
+
+    return {"date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+            "nproc": len(os.sched_getaffinity(0)), "cpu": cpu_model(),
+            "python": platform.python_version(), "casadi": casadi.__version__,
+            "platform": platform.platform()}

@@ -29,17 +29,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
-from _machine import cpu_model  # benchmarks/ is on sys.path when a script runs
+from _machine import machine_info  # benchmarks/ is on sys.path when a script runs
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK_ARG = "tasks/hoap3_kick.yaml"
@@ -96,13 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     from rich.table import Table
 
     con = Console(highlight=False, width=150)
-    import casadi
-
-    raw: dict = {"machine": {
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "nproc": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-        else os.cpu_count(), "cpu": cpu_model(), "python": platform.python_version(),
-        "casadi": casadi.__version__, "platform": platform.platform()},
+    raw: dict = {"machine": machine_info(),
         "load_start": _load()}
     m = raw["machine"]
     con.print(f"[bold]motionspec replan benchmark[/] — {m['date']}")

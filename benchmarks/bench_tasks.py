@@ -28,18 +28,15 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import json
-import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
-from _machine import cpu_model  # benchmarks/ is on sys.path when a script runs
+from _machine import machine_info  # benchmarks/ is on sys.path when a script runs
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 1800
@@ -156,17 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="also write the raw measurements here")
     args = ap.parse_args(argv)
 
-    import casadi
     from rich import box as rich_box
     from rich.console import Console
     from rich.table import Table
 
     con = Console(highlight=False, width=160)
-    raw: dict = {"machine": {
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "nproc": len(os.sched_getaffinity(0)), "cpu": cpu_model(),
-        "python": platform.python_version(), "casadi": casadi.__version__},
-        "tasks": [], "scaling": []}
+    raw: dict = {"machine": machine_info(), "tasks": [], "scaling": []}
     m = raw["machine"]
     con.print(f"[bold]motionspec task benchmark[/] — {m['date']}; {m['nproc']} cores, "
               f"{m['cpu']}; python {m['python']}, casadi {m['casadi']}")

@@ -1,4 +1,5 @@
-"""A motion rebuilt from a result file alone: URDF, locked posture, support frame, B-spline.
+"""A motion rebuilt from a result file alone: URDF, extra frames, locked posture, support
+frame, B-spline.
 
 Used by ``export`` and ``verify``: nothing here reads the task file or motionspec's own
 basis code, so a result can be re-checked independently of how it was planned. The
@@ -17,7 +18,8 @@ from scipy.interpolate import BSpline
 
 from motionspec.dynamics import Dynamics
 from motionspec.errors import RobotError, SpecError
-from motionspec.result import read_json, urdf_of
+from motionspec.result import extra_frames_of, read_json, urdf_of
+from motionspec.robot.frames import add_fixed_frames, frame_problems
 
 
 def _load_urdf(urdf: Path, path: str | Path) -> pin.Model:
@@ -57,6 +59,14 @@ class Motion:
             raise SpecError(f"{path}", f"robot.urdf: {urdf} not found",
                             "keep the URDF next to the result or fix the path")
         model = _load_urdf(urdf, path)
+        # Frames the robot file added (sole frames the URDF lacks) before any name lookup.
+        frames = extra_frames_of(doc)
+        problems = frame_problems(model, frames)
+        if problems:
+            first = problems[0]
+            raise RobotError(f"{path}", f"robot.extra_frames[{first.index}].{first.field}: "
+                             f"{first.problem}", "regenerate the result")
+        add_fixed_frames(model, frames)
         joints = tuple(traj["joints"])
         q_ref = pin.neutral(model)
         for name, value in robot["locked"].items():
@@ -75,7 +85,7 @@ class Motion:
         frame = robot["support_frame"]
         if not model.existFrame(frame):
             raise RobotError(f"{path}", f"robot.support_frame: {frame!r} is not a frame of "
-                             f"{urdf.name}", "name a link of the URDF")
+                             f"{urdf.name}", "name a link of the URDF or of extra_frames")
         knots = np.asarray(traj["knots"], dtype=float)
         degree = int(traj["degree"])
         if np.any(np.diff(knots) < 0) or len(knots) < 2 * (degree + 1):

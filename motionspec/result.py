@@ -2,8 +2,12 @@
 
 Contract fields (read by other tools; names fixed):
 
-- ``robot: {urdf, support_frame, locked: {joint: rad}}``: ``urdf`` is relative to the result
-  file's folder when it can be, else absolute.
+- ``robot: {urdf, support_frame, locked: {joint: rad}, extra_frames: [{name, parent, xyz,
+  rpy}]}``: ``urdf`` is relative to the result file's folder when it can be, else absolute;
+  a URDF found in an installed distribution is written absolute, with ``urdf_package:
+  {distribution, version, path, sha256}`` to find it again elsewhere (see :func:`urdf_of`).
+  ``extra_frames`` are the fixed frames the robot file adds to the URDF (``frames:``), so
+  the model, sole frames included, can be rebuilt from the URDF alone.
 - ``trajectory: {joints, degree, knots, control_points, duration}``: a clamped B-spline on
   normalised time s = t / T; ``control_points[j]`` (rad) after the boundary conditions.
 - ``limits: {position, velocity, torque: {joint: [lo, hi]}, zmp: {x, y, frame, rpy}}``.
@@ -27,6 +31,8 @@ import numpy as np
 
 from motionspec import __version__
 from motionspec.errors import Origin, SpecError
+from motionspec.spec.model import FrameSpec
+from motionspec.spec.packaged import PackagedFile, PackagedFileError, sha256_of
 from motionspec.spec.schemas import load_schema
 from motionspec.spec.yaml_io import decode_utf8, read_regular_file
 
@@ -51,6 +57,47 @@ def _relative(path: Path, folder: Path) -> str:
         return os.path.relpath(path.resolve(), folder.resolve())
     except ValueError:  # another drive on Windows
         return str(path.resolve())
+
+
+def robot_of(robot, support_frame: str, locked: dict[str, float],
+             folder: Path) -> dict[str, Any]:
+    """The ``robot`` contract block of a :class:`~motionspec.robot.RobotModel`.
+
+    ``folder`` is the result file's folder, which a relative ``urdf`` is relative to.
+    """
+    spec = robot.spec
+    out: dict[str, Any] = {"name": spec.name, "urdf": _relative(robot.urdf_path, folder)}
+    if spec.urdf_package is not None:
+        # The file lives in site-packages: a path relative to the result would break as soon
+        # as either moves, so write it absolute and say which distribution file it is.
+        package = spec.urdf_package
+        out["urdf"] = str(robot.urdf_path.resolve())
+        out["urdf_package"] = {"distribution": package.distribution,
+                               "version": package.version() or "",
+                               "path": package.path, "sha256": sha256_of(robot.urdf_path)}
+    out["support_frame"] = support_frame
+    out["locked"] = locked
+    out["extra_frames"] = [{"name": f.name, "parent": f.parent, "xyz": list(f.xyz),
+                            "rpy": list(f.rpy)} for f in spec.frames]
+    return out
+
+
+def _reanchor(doc: dict[str, Any], source: dict[str, Any], source_path: Path,
+              out_path: Path) -> None:
+    """Paths in ``source`` (a result at ``source_path``) re-written for a result at ``out_path``."""
+    for section, key in (("robot", "urdf"), ("task", "file")):
+        p = Path(source[section][key])
+        p = p if p.is_absolute() else source_path.resolve().parent / p
+        packaged = section == "robot" and "urdf_package" in source["robot"]
+        doc[section][key] = str(p.resolve()) if packaged else _relative(p, out_path.parent)
+
+
+def extra_frames_of(doc: dict[str, Any]) -> tuple[FrameSpec, ...]:
+    """The frames a result says its robot file added to the URDF (none in older files)."""
+    return tuple(
+        FrameSpec(f["name"], f["parent"], tuple(f["xyz"]), tuple(f["rpy"]))
+        for f in doc["robot"].get("extra_frames", [])
+    )
 
 
 def limits_of(problem) -> dict[str, Any]:
@@ -87,12 +134,7 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
         "kind": "plan",
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "motionspec_version": __version__,
-        "robot": {
-            "name": task.robot.name,
-            "urdf": _relative(problem.robot.urdf_path, folder),
-            "support_frame": problem.ctx.support_foot.frame,
-            "locked": locked,
-        },
+        "robot": robot_of(problem.robot, problem.ctx.support_foot.frame, locked, folder),
         "trajectory": {
             "joints": list(problem.joints),
             "degree": basis.degree,
@@ -142,10 +184,7 @@ def box_document(plan_doc: dict[str, Any], box, problem, out_path: Path,
     doc["kind"] = "box"
     doc["created"] = datetime.now(UTC).isoformat(timespec="seconds")
     # Paths in the plan were relative to the plan's folder: re-anchor them on the box's.
-    for section, key in (("robot", "urdf"), ("task", "file")):
-        p = Path(plan_doc[section][key])
-        p = p if p.is_absolute() else plan_path.resolve().parent / p
-        doc[section][key] = _relative(p, out_path.parent)
+    _reanchor(doc, plan_doc, plan_path, out_path)
     basis = problem.basis
     lo, hi = box.bounds()
     params = []
@@ -278,9 +317,33 @@ def read_json(path: str | Path) -> dict[str, Any]:
 
 
 def urdf_of(doc: dict[str, Any], path: str | Path) -> Path:
-    """The URDF a result names, resolved against the result file's folder."""
-    urdf = Path(doc["robot"]["urdf"])
-    return urdf if urdf.is_absolute() else (Path(path).resolve().parent / urdf)
+    """The URDF a result names, resolved against the result file's folder.
+
+    For a URDF of an installed distribution (``robot.urdf_package``) the recorded path is
+    used when it still exists, else the file is looked up in the distribution installed
+    here; either way its SHA-256 must be the recorded one, since the certificate holds for
+    that URDF only. A result whose URDF cannot be found names the missing path (callers
+    report it); a packaged URDF that differs, or cannot be found, is a SpecError.
+    """
+    robot = doc["robot"]
+    urdf = Path(robot["urdf"])
+    urdf = urdf if urdf.is_absolute() else (Path(path).resolve().parent / urdf)
+    packaged = robot.get("urdf_package")
+    if packaged is None:
+        return urdf
+    if not urdf.is_file():
+        ref = PackagedFile(packaged["distribution"], packaged["path"])
+        try:
+            urdf = ref.locate()
+        except PackagedFileError as exc:
+            raise SpecError(Origin(str(path), None, "robot.urdf_package"),
+                            f"{urdf} is gone and {exc.problem}",
+                            f"{ref.install_command} (version {packaged['version']})") from None
+    if sha256_of(urdf) != packaged["sha256"]:
+        raise SpecError(Origin(str(path), None, "robot.urdf_package"),
+                        f"{urdf} differs from the URDF the result was planned with (sha256)",
+                        f"install {packaged['distribution']}=={packaged['version']}")
+    return urdf
 
 
 def task_of(doc: dict[str, Any], path: str | Path):
@@ -323,10 +386,7 @@ def replan_document(box_doc: dict[str, Any], replanner, solution, out_path: Path
     doc["kind"] = "replan"
     doc["created"] = datetime.now(UTC).isoformat(timespec="seconds")
     doc["motionspec_version"] = __version__
-    for section, key in (("robot", "urdf"), ("task", "file")):
-        p = Path(box_doc[section][key])
-        p = p if p.is_absolute() else box_path.resolve().parent / p
-        doc[section][key] = _relative(p, out_path.parent)
+    _reanchor(doc, box_doc, box_path, out_path)
     x = np.asarray(solution.x, dtype=float)
     duration, p_free = problem.split(x)
     doc["trajectory"]["control_points"] = problem.basis.to_control_points(p_free).tolist()

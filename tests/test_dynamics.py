@@ -8,6 +8,7 @@ and the 6 base rows give the contact wrench at the sole.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,9 +42,19 @@ def _posture(model: pin.Model, rng: np.random.Generator) -> dict[str, float]:
 
 
 def reference(urdf: Path, support: str, planned: list[str], posture: dict[str, float],
-              q: np.ndarray, qd: np.ndarray, qdd: np.ndarray):
-    """Torques (planned order) and ground wrench at ``support`` from the free-flyer model."""
+              q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+              frames: Sequence[tuple[str, str, pin.SE3]] = ()):
+    """Torques (planned order) and ground wrench at ``support`` from the free-flyer model.
+
+    ``frames`` are ``(name, parent link, link_M_frame)`` frames to add to the URDF's model
+    first (a robot file's sole frames), written here with pinocchio's own API.
+    """
     full = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    for name, parent, link_M_frame in frames:
+        link_id = full.getFrameId(parent)
+        link = full.frames[link_id]
+        full.addFrame(pin.Frame(name, link.parentJoint, link_id, link.placement * link_M_frame,
+                                pin.FrameType.OP_FRAME))
     model = _reduce(full, planned, posture)
     data = model.createData()
     fid = model.getFrameId(support)

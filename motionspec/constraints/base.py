@@ -59,6 +59,14 @@ class BuildContext:
                             f"plan it or use one of {', '.join(self.joints)}")
         return self.joints.index(name)
 
+    def frame(self, term: TermSpec, name: str) -> ca.Function:
+        """``(q, qd) -> (p, v, R, w)`` of frame ``name`` in the support sole frame; a spec
+        error naming the term's origin if no body of the re-rooted tree carries it."""
+        if name not in self.dynamics.tree.frames:
+            raise SpecError(term.origin, f"frame: {name!r} is not a link of the robot",
+                            "name a URDF link that moves with the planned joints")
+        return self.dynamics.frame(name)
+
     def term_joints(self, term: TermSpec) -> tuple[str, ...]:
         """The joints a term names (``joints:``), default every planned joint."""
         names = term.params.get("joints") or self.joints

@@ -42,9 +42,7 @@ class FrameClearance(Inequality):
     def __init__(self, spec, ctx) -> None:
         super().__init__(spec, ctx)
         self.frame = spec.params["frame"]
-        if self.frame not in ctx.dynamics.tree.frames:
-            raise SpecError(spec.origin, f"frame: {self.frame!r} is not a link of the robot",
-                            "name a URDF link that moves with the planned joints")
+        self._fun = ctx.frame(spec, self.frame)
         if "min" not in spec.params and "max" not in spec.params:
             raise SpecError(spec.origin, "frame_clearance needs a bound",
                             "give min: (a height such as 1 cm) and/or max:")
@@ -57,7 +55,6 @@ class FrameClearance(Inequality):
         n = len(self.points)
         self.components = tuple(f"{self.frame}.z[{i}]" for i in range(n))
         self.lower, self.upper = np.full(n, lower), np.full(n, upper)
-        self._fun = ctx.dynamics.frame(self.frame)
 
     def state_values(self, state: State) -> ca.SX:
         p, _, rot, _ = self._fun(state.q, state.qd)

@@ -8,7 +8,6 @@ import casadi as ca
 
 from motionspec.constraints._schema import xyz
 from motionspec.constraints.base import Equality, Targets
-from motionspec.errors import SpecError
 
 _AT = {"type": "number", "minimum": 0, "maximum": 1,
        "description": "normalised time s = t / T"}
@@ -23,15 +22,12 @@ class FrameEquality(Equality):
     def __init__(self, spec, ctx) -> None:
         super().__init__(spec, ctx)
         self.frame = spec.params["frame"]
-        if self.frame not in ctx.dynamics.tree.frames:
-            raise SpecError(spec.origin, f"frame: {self.frame!r} is not a link of the robot",
-                            "name a URDF link that moves with the planned joints")
+        self._fun = ctx.frame(spec, self.frame)
         value = spec.params["value"]
         self.axes = tuple(a for a in self.axis_names if a in value)
         self.entries = [value[a] for a in self.axes]
         self.components = tuple(f"{self.frame}.{self.type.split('_')[1]}.{a}"
                                 for a in self.axes)
-        self._fun = ctx.dynamics.frame(self.frame)
 
     def target_entries(self) -> list[float | str]:
         return list(self.entries)

@@ -8,7 +8,8 @@ Requirements on the URDF:
 
 - every movable joint has one degree of freedom (``revolute`` or ``prismatic``); ``continuous``,
   ``planar`` and ``floating`` joints are rejected;
-- every foot's sole frame is a link whose frame is **z-up** when the robot stands on that
+- every foot's sole frame is a link, or a fixed frame the robot file adds (``frames:``, see
+  :mod:`motionspec.robot.frames`), whose frame is **z-up** when the robot stands on that
   foot: x forward, y left, z up, origin on the sole. Downstream code (dynamics, ZMP, sole
   rectangles, gravity ``[0, 0, -9.81]``) is written in that frame. This is *not* checked here,
   because "up" depends on the posture; a robot's own tests should check it (HOAP-3's do).
@@ -40,6 +41,7 @@ import numpy as np
 import pinocchio
 
 from motionspec.errors import Origin, RobotError
+from motionspec.robot.frames import add_fixed_frames, frame_problems
 from motionspec.spec.model import RobotSpec
 
 __all__ = ["RobotModel", "load_robot_model"]
@@ -58,7 +60,8 @@ class RobotModel:
     are different objects; pinocchio models are not meant to be hashed.)
 
     ``joint_names`` are the movable joints in pinocchio order (``model.names[1:]``);
-    ``frame_names`` the URDF links (pinocchio ``BODY`` frames) in pinocchio frame order.
+    ``frame_names`` the URDF links (pinocchio ``BODY`` frames) in pinocchio frame order, then
+    the frames the robot file adds (``OP_FRAME``, in the robot file's order).
     """
 
     spec: RobotSpec
@@ -160,9 +163,11 @@ class RobotModel:
 def load_robot_model(spec: RobotSpec) -> RobotModel:
     """Load ``spec``'s URDF with pinocchio and check the robot file against it.
 
+    The robot file's ``frames`` are added to the model first, so sole frames may be among them.
     Raises :class:`~motionspec.errors.RobotError` naming the robot file, the field and a fix
     when the URDF is missing or unreadable, has a joint that is not one degree of freedom, or
-    when a foot frame, group, posture or limit names something the URDF does not have (valid
+    when an added frame, a foot frame, group, posture or limit names something the URDF does
+    not have or clashes with it (valid
     names are listed), or when a value is out of range (a limit interval upside down, a
     non-positive velocity or torque limit, a rest angle outside the position limits, an empty
     sole rectangle). Nothing is printed: what the URDF parser writes to stderr is captured and
@@ -203,9 +208,15 @@ def load_robot_model(spec: RobotSpec) -> RobotModel:
     _raise(problems, spec)
 
     joint_names = tuple(model.names[1:])
+    problems += [
+        _Problem(Origin(origin_file, path=f"frames[{p.index}].{p.field}"), p.problem, p.fix)
+        for p in frame_problems(model, spec.frames)
+    ]
+    _raise(problems, spec)
+    add_fixed_frames(model, spec.frames)
     frame_names = tuple(
         frame.name for frame in model.frames if frame.type == pinocchio.FrameType.BODY
-    )
+    ) + tuple(frame.name for frame in spec.frames)
     problems += _check_names(spec, urdf.name, joint_names, frame_names)
     _raise(problems, spec)
 
@@ -310,8 +321,9 @@ def _check_names(
             problems.append(
                 _Problem(
                     Origin(file, path=f"feet.{foot_name}.frame"),
-                    f"sole frame {foot.frame!r} is not a link of {urdf_name}",
-                    _valid("links", foot.frame, links),
+                    f"sole frame {foot.frame!r} is not a link of {urdf_name}"
+                    + (" nor a frame of the robot file" if spec.frames else ""),
+                    _valid("frames" if spec.frames else "links", foot.frame, links),
                 )
             )
     for group, members in spec.groups.items():

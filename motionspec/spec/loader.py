@@ -15,7 +15,8 @@ field keeps the target's *name* (a ``str``, a key of ``TaskSpec.targets``) in
 
 Names in term params follow conventions rather than schema keywords: a top-level ``joints``
 list is expanded like the task's ``joints`` (groups allowed), the keys of a top-level
-``limits`` mapping must be movable URDF joints and a top-level ``frame`` must be a URDF link.
+``limits`` mapping must be movable URDF joints and a top-level ``frame`` must be a URDF link
+or a frame the robot file adds (``frames:``).
 """
 
 from __future__ import annotations
@@ -42,11 +43,13 @@ from motionspec.spec.model import (
     BasisSpec,
     DurationSpec,
     FootSpec,
+    FrameSpec,
     RobotSpec,
     SolverSpec,
     TaskSpec,
     TermSpec,
 )
+from motionspec.spec.packaged import PackagedFile, PackagedFileError
 from motionspec.spec.schemas import find_schema, load_schema
 from motionspec.spec.units import (
     UNITS,
@@ -79,6 +82,9 @@ _URDF_MAX_BYTES = 16 << 20  # URDFs of real robots are tens of kB; meshes are se
 _RANGE: dict[str, Any] = {
     "type": "array", "minItems": 2, "maxItems": 2, "items": {"type": ["number", "string"]},
 }
+_VEC3: dict[str, Any] = {
+    "type": "array", "minItems": 3, "maxItems": 3, "items": {"type": ["number", "string"]},
+}
 _ROBOT_FALLBACK_SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "type": "object",
@@ -86,7 +92,25 @@ _ROBOT_FALLBACK_SCHEMA: dict[str, Any] = {
     "required": ["name", "urdf", "feet"],
     "properties": {
         "name": {"type": "string", "minLength": 1},
-        "urdf": {"type": "string", "minLength": 1},
+        "urdf": {  # a path, or {package, path, extra}: the object keywords apply to objects
+            "type": ["string", "object"],
+            "minLength": 1,
+            "additionalProperties": False,
+            "required": ["package", "path"],
+            "properties": {"package": {"type": "string", "minLength": 1},
+                           "path": {"type": "string", "minLength": 1},
+                           "extra": {"type": "string", "minLength": 1}},
+        },
+        "frames": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "additionalProperties": False,
+                "required": ["name", "parent", "xyz"],
+                "properties": {"name": {"type": "string"}, "parent": {"type": "string"},
+                               "xyz": _VEC3, "rpy": _VEC3},
+            },
+        },
         "feet": {
             "type": "object",
             "minProperties": 1,
@@ -407,14 +431,23 @@ class _Converter:
 
 @dataclass(frozen=True)
 class _Urdf:
-    """What the loader needs from a URDF: names only, read with xml.etree (no pinocchio)."""
+    """What the loader needs from a URDF: names only, read with xml.etree (no pinocchio).
+
+    ``added`` are the names of the frames the robot file adds to it (``frames:``).
+    """
 
     joints: dict[str, str]  # name -> URDF joint type
     links: tuple[str, ...]
+    added: tuple[str, ...] = ()
 
     @property
     def movable(self) -> list[str]:
         return [name for name, kind in self.joints.items() if kind in MOVABLE_JOINT_TYPES]
+
+    @property
+    def frames(self) -> tuple[str, ...]:
+        """Every frame a foot or a task term may name: the links, then the added frames."""
+        return self.links + self.added
 
 
 def _read_urdf(shown: str) -> _Urdf:
@@ -535,6 +568,52 @@ def _mapping(data: Mapping[str, Any], key: str, ctx: _Ctx) -> dict[str, Any]:
     return value
 
 
+def _urdf_location(
+    raw: Any, shown: str, ctx: _Ctx
+) -> tuple[Path, str, PackagedFile | None]:
+    """The robot file's ``urdf`` -> (absolute path, path as shown in messages, package).
+
+    A string is a path relative to the robot file; a mapping names a file of an installed
+    distribution, whose absence is a one-line error saying which pip command installs it.
+    """
+    if isinstance(raw, str):
+        urdf_file, urdf_shown = _relative(shown, raw)
+        if not urdf_file.exists():
+            raise ctx.fail(("urdf",), f"URDF {raw!r} not found (looked at {urdf_shown})",
+                           "give a path relative to the robot file")
+        return urdf_file, urdf_shown, None
+    package = PackagedFile(raw["package"], raw["path"], raw.get("extra"))
+    try:
+        urdf_file = package.locate()
+    except PackagedFileError as exc:
+        raise ctx.fail(("urdf",), f"URDF {package.path!r}: {exc.problem}", exc.fix) from None
+    return urdf_file, str(urdf_file), package
+
+
+def _frames(raw: Sequence[Mapping[str, Any]], urdf: _Urdf, ctx: _Ctx) -> tuple[FrameSpec, ...]:
+    """The robot file's ``frames``: each welded to a URDF link, named like nothing else."""
+    out: list[FrameSpec] = []
+    taken = {name: "a URDF link" for name in urdf.links}
+    taken.update({name: "a URDF joint" for name in urdf.joints})
+    for i, item in enumerate(raw):
+        name, parent = item["name"], item["parent"]
+        if name in taken:
+            raise ctx.fail(("frames", i, "name"), f"frame {name!r} has the name of {taken[name]}",
+                           "rename the frame")
+        if parent not in urdf.links:
+            raise ctx.fail(("frames", i, "parent"), f"unknown URDF link {parent!r}",
+                           f"{_did_you_mean(str(parent), urdf.links)}use a link of the URDF: "
+                           f"{_listing(urdf.links)}")
+        vectors = []
+        for key, kind in (("xyz", "length"), ("rpy", "angle")):
+            values = item.get(key, [0.0, 0.0, 0.0])
+            vectors.append(tuple(parse_quantity(v, kind, ctx.origin(("frames", i, key, k)))
+                                 for k, v in enumerate(values)))
+        taken[name] = f"frame {i} of 'frames'"
+        out.append(FrameSpec(name, parent, vectors[0], vectors[1]))
+    return tuple(out)
+
+
 def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
     shown = os.fspath(path)
     data, lines = load_yaml_file(path, "robot file")
@@ -547,20 +626,21 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
     schema = load_schema("robot") if schema_path is not None else _ROBOT_FALLBACK_SCHEMA
     _validate(data, schema, ctx, schema_name="robot")
 
-    urdf_file, urdf_shown = _relative(shown, data["urdf"])
-    if not urdf_file.exists():
-        raise ctx.fail(("urdf",), f"URDF {data['urdf']!r} not found (looked at {urdf_shown})",
-                       "give a path relative to the robot file")
+    urdf_file, urdf_shown, package = _urdf_location(data["urdf"], shown, ctx)
     urdf = _read_urdf(urdf_shown)
-    links = set(urdf.links)
+    frames = _frames(data.get("frames") or [], urdf, ctx)
+    urdf = _Urdf(urdf.joints, urdf.links, tuple(f.name for f in frames))
+    known = set(urdf.frames)
     movable = urdf.movable
 
     feet: dict[str, FootSpec] = {}
     for foot, spec in _mapping(data, "feet", ctx).items():
         frame = spec.get("frame")
-        if frame not in links:
-            raise ctx.fail(("feet", foot, "frame"), f"unknown URDF link {frame!r}",
-                           f"{_did_you_mean(str(frame), urdf.links)}use a link of the URDF")
+        if frame not in known:
+            what, added = ("frame", " or a frame of 'frames'") if urdf.added else ("URDF link", "")
+            raise ctx.fail(("feet", foot, "frame"), f"unknown {what} {frame!r}",
+                           f"{_did_you_mean(str(frame), urdf.frames)}use a link of the URDF"
+                           f"{added}")
         feet[foot] = FootSpec(
             foot, frame,
             _range(spec.get("x"), "length", ctx, ("feet", foot, "x")),
@@ -610,6 +690,8 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
         },
         velocity_limits=positive("velocity", "angular_velocity"),
         torque_limits=positive("torque", "torque"),
+        frames=frames,
+        urdf_package=package,
     )
     return spec, urdf
 
@@ -617,8 +699,9 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
 def load_robot(path: str | os.PathLike[str]) -> RobotSpec:
     """Load and check a robot file (and the names in its URDF); errors are RobotError.
 
-    ``urdf`` is resolved relative to the robot file; ``file`` and ``urdf`` in the result are
-    absolute. Validated against ``schemas/robot.schema.json`` when that file is installed.
+    ``urdf`` is resolved relative to the robot file, or found in the installed distribution
+    it names; ``file`` and ``urdf`` in the result are absolute. Validated against
+    ``schemas/robot.schema.json`` when that file is installed.
     """
     return _load_robot(path)[0]
 
@@ -814,10 +897,11 @@ class _Terms:
                     problem, fix = _joint_problem(joint, self.urdf)
                     raise self.ctx.fail((*path, "limits", joint), problem, fix)
         frame = params.get("frame")
-        if isinstance(frame, str) and frame not in self.urdf.links:
+        if isinstance(frame, str) and frame not in self.urdf.frames:
+            added = " or a frame of the robot file" if self.urdf.added else ""
             raise self.ctx.fail(
                 (*path, "frame"), f"unknown frame {frame!r}",
-                f"{_did_you_mean(frame, self.urdf.links)}use a URDF link name",
+                f"{_did_you_mean(frame, self.urdf.frames)}use a URDF link name{added}",
             )
 
 

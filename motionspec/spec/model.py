@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from motionspec.errors import Origin
+from motionspec.spec.packaged import PackagedFile
 
 
 @dataclass(frozen=True)
@@ -27,9 +28,27 @@ class FootSpec:
 
 
 @dataclass(frozen=True)
+class FrameSpec:
+    """A fixed frame the robot file adds to its URDF, welded to the URDF link ``parent``.
+
+    ``xyz`` (m) and ``rpy`` (rad) place it in the parent link's frame, as a URDF joint
+    ``<origin>`` would: rotation ``Rz(yaw) Ry(pitch) Rx(roll)``. Once added, the frame is
+    used like a link (sole frames, task frames).
+    """
+
+    name: str
+    parent: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     """A robot file: the URDF it names plus what the URDF does not say.
 
+    ``urdf`` is the URDF's absolute path; when the robot file names a file of an installed
+    distribution, ``urdf_package`` says which (``urdf`` is then where it was found).
+    ``frames`` are the fixed frames the robot file adds to the URDF.
     ``groups`` are flattened to URDF joint names. ``posture`` gives the angle (rad) of every
     joint that a task may lock; joints missing from it lock at 0. Limit dictionaries override
     the URDF's limits joint by joint: ``position`` as (lower, upper) rad, ``velocity`` in rad/s
@@ -45,6 +64,8 @@ class RobotSpec:
     position_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     velocity_limits: dict[str, float] = field(default_factory=dict)
     torque_limits: dict[str, float] = field(default_factory=dict)
+    frames: tuple[FrameSpec, ...] = ()
+    urdf_package: PackagedFile | None = None
 
 
 @dataclass(frozen=True)
