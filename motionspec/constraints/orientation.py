@@ -7,13 +7,14 @@ from typing import Any, ClassVar
 import casadi as ca
 
 from motionspec.constraints._schema import quantity
-from motionspec.constraints.frame import FrameEquality
+from motionspec.constraints.frame import RELATIVE_TO, FrameEquality
 
 _ANGLES = ("roll", "pitch", "yaw")
 
 
 class FrameOrientation(FrameEquality):
-    """Roll, pitch and/or yaw (rad) of ``frame`` at ``at``, relative to the support sole.
+    """Roll, pitch and/or yaw (rad) of ``frame`` at ``at``, relative to the support sole
+    (or to ``relative_to``).
 
     The angles are the x-y-z fixed-axis (URDF ``rpy``) angles of the frame's rotation in the
     z-up support sole frame: ``roll: 0, pitch: 0`` lands a sole flat; a slope is a pitch.
@@ -28,6 +29,7 @@ class FrameOrientation(FrameEquality):
             "value": {"type": "object",
                       "properties": {a: quantity("angle", target=True) for a in _ANGLES},
                       "additionalProperties": False, "minProperties": 1},
+            "relative_to": RELATIVE_TO,
         },
         "required": ["frame", "at", "value"],
         "additionalProperties": False,
@@ -37,7 +39,7 @@ class FrameOrientation(FrameEquality):
     axis_names: ClassVar[tuple[str, ...]] = _ANGLES
 
     def quantities(self, q: Any, qd: Any) -> dict[str, Any]:
-        r = self._fun(q, qd)[self.output]
+        r = self.kinematics(q, qd)[self.output]
         return {
             "roll": ca.atan2(r[2, 1], r[2, 2]),
             "pitch": ca.atan2(-r[2, 0], ca.sqrt(r[0, 0] ** 2 + r[1, 0] ** 2)),

@@ -896,13 +896,14 @@ class _Terms:
                 if joint not in movable:
                     problem, fix = _joint_problem(joint, self.urdf)
                     raise self.ctx.fail((*path, "limits", joint), problem, fix)
-        frame = params.get("frame")
-        if isinstance(frame, str) and frame not in self.urdf.frames:
-            added = " or a frame of the robot file" if self.urdf.added else ""
-            raise self.ctx.fail(
-                (*path, "frame"), f"unknown frame {frame!r}",
-                f"{_did_you_mean(frame, self.urdf.frames)}use a URDF link name{added}",
-            )
+        for key in ("frame", "relative_to"):
+            frame = params.get(key)
+            if isinstance(frame, str) and frame not in self.urdf.frames:
+                added = " or a frame of the robot file" if self.urdf.added else ""
+                raise self.ctx.fail(
+                    (*path, key), f"unknown frame {frame!r}",
+                    f"{_did_you_mean(frame, self.urdf.frames)}use a URDF link name{added}",
+                )
 
 
 def _article(kind: str) -> str:
