@@ -83,23 +83,35 @@ def _plan(task: Path, out: Path, repeats: int) -> dict:
 
 
 def _replan(box: Path, out: Path, targets: int, repeats: int) -> dict:
-    from motionspec.replan import Replanner, sample_reachable
+    from motionspec.replan import Replanner, TargetUnreachable, sample_reachable
 
     replanner = Replanner.from_file(box)
     drawn = sample_reachable(replanner, targets + 10).targets
     for tg in drawn[:10]:  # warm-up
         replanner.solve(tg)
-    lat, ok = [], 0
+    fast, fallback, ok = [], [], 0
     for tg in drawn[10:]:
         t = time.perf_counter()
         sol = replanner.solve(tg)
-        lat.append(1e3 * (time.perf_counter() - t))
-        ok += bool(sol.ok)
+        fast.append(1e3 * (time.perf_counter() - t))
+        if sol.ok:
+            ok += 1
+            continue
+        # What `motionspec replan` does next: least squares, then the SQP from its point.
+        t = time.perf_counter()
+        try:
+            replanner.replan(tg)
+        except TargetUnreachable:
+            continue
+        fallback.append(1e3 * (time.perf_counter() - t))
     first = drawn[10] if len(drawn) > 10 else drawn[0]
     sets = [a for name, value in first.items() for a in ("--set", f"{name}={value!r}")]
     walls = [_run(["replan", str(box), *sets, "-o", str(out), "-q"]) for _ in range(repeats)]
-    return {"solve_ms_median": float(np.median(lat)), "solve_ms_p99": float(np.percentile(lat, 99)),
-            "solves": len(lat), "ok": ok, "cli_s": _median(walls)}
+    return {"solve_ms_median": float(np.median(fast)),
+            "solve_ms_p99": float(np.percentile(fast, 99)),
+            "solves": len(fast), "fast_ok": ok, "fallback_ok": len(fallback),
+            "fallback_ms_median": float(np.median(fallback)) if fallback else None,
+            "cli_s": _median(walls)}
 
 
 def _task_row(name: str, tmp: Path, args) -> dict:
@@ -179,23 +191,35 @@ def main(argv: list[str] | None = None) -> int:
     raw["total_s"] = time.perf_counter() - start
 
     style = rich_box.MARKDOWN if args.markdown else rich_box.SIMPLE_HEAD
-    table = Table(title=f"Per task: medians of {args.repeats} fresh processes (s) unless said",
+    table = Table(title=f"Plan per task: medians of {args.repeats} fresh processes (s)",
                   box=style, title_justify="left")
     for col in ("task", "joints", "params", "plan s", "build s", "solve s", "certify s",
-                "iters", "certified", "inflate s", "box params", "delta", "pieces",
-                "replan ms (median/p99)", "replan CLI s"):
+                "iters", "cost", "T s", "certified"):
         table.add_column(col, justify="left" if col == "task" else "right")
     for row in raw["tasks"]:
-        p, inf, rp = row["plan"], row.get("inflate"), row.get("replan")
-        table.add_row(
-            row["task"], str(p["joints"]), str(p["parameters"]), f"{p['wall_s']:.2f}",
-            f"{p['build_s']:.2f}", f"{p['solve_s']:.2f}", f"{p['certify_s'] or 0:.2f}",
-            str(p["iterations"]), str(p["certified"]).lower(),
-            f"{inf['wall_s']:.1f}" if inf else "-", str(inf["parameters"]) if inf else "-",
-            f"{inf['delta']:.4g}" if inf else "-", str(inf["pieces"]) if inf else "-",
-            f"{rp['solve_ms_median']:.2f} / {rp['solve_ms_p99']:.2f} ({rp['ok']}/{rp['solves']})"
-            if rp else "-", f"{rp['cli_s']:.2f}" if rp else "-")
+        p = row["plan"]
+        table.add_row(row["task"], str(p["joints"]), str(p["parameters"]), f"{p['wall_s']:.2f}",
+                      f"{p['build_s']:.2f}", f"{p['solve_s']:.2f}", f"{p['certify_s'] or 0:.2f}",
+                      str(p["iterations"]), f"{p['cost']:.4g}", f"{p['T']:.3f}",
+                      str(p["certified"]).lower())
     con.print(table)
+    if any("inflate" in row for row in raw["tasks"]):
+        table = Table(title="Inflate (one run, s) and replan (fast solves in this process; "
+                      "CLI: median of fresh processes)", box=style, title_justify="left")
+        for col in ("task", "inflate s", "box params", "delta", "pieces", "solve ms median",
+                    "solve ms p99", "fast ok", "+ fallback ok", "fallback ms", "replan CLI s"):
+            table.add_column(col, justify="left" if col == "task" else "right")
+        for row in raw["tasks"]:
+            inf, rp = row.get("inflate"), row.get("replan")
+            if not inf:
+                continue
+            table.add_row(row["task"], f"{inf['wall_s']:.1f}", str(inf["parameters"]),
+                          f"{inf['delta']:.4g}", str(inf["pieces"]),
+                          f"{rp['solve_ms_median']:.2f}", f"{rp['solve_ms_p99']:.2f}",
+                          f"{rp['fast_ok']}/{rp['solves']}", str(rp["fallback_ok"]),
+                          f"{rp['fallback_ms_median']:.1f}" if rp["fallback_ms_median"] else "-",
+                          f"{rp['cli_s']:.2f}")
+        con.print(table)
     if raw["scaling"]:
         table = Table(title="HOAP-3 kick by planned joints: `motionspec plan` (s)", box=style,
                       title_justify="left")
