@@ -86,6 +86,13 @@ def test_step_plans_and_certifies(step):
     assert all(v <= 0 for v in doc["certificate"]["families"].values())
 
 
+def test_step_plan_verifies_from_its_file(step):
+    path, _ = step
+    run = invoke("verify", str(path), "--samples", "5000")
+    assert run.exit_code == 0, run.stdout + run.stderr
+    assert "certified: true" in run.stdout
+
+
 def test_step_lifts_off_and_lands_flat_where_the_task_says(step):
     path, doc = step
     start = _sole_pose(doc, path, 0.0)
