@@ -153,7 +153,8 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         new_d = [depth[t_rows]] * 2
         if by_box.any():
             rows = np.flatnonzero(by_box)
-            col = np.argmax(side[rows], axis=1)
+            col = _split_columns(problem, backend, ivs[rows], blo[rows], bhi[rows], ex[rows],
+                                 split_box)
             mid_x = 0.5 * (blo[rows, col] + bhi[rows, col])
             left_hi, right_lo = bhi[rows].copy(), blo[rows].copy()
             left_hi[np.arange(len(rows)), col] = mid_x
@@ -179,6 +180,34 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     certified = bool((per_comp <= 0).all() and all(v <= 0 for v in linear.values()))
     return Certificate(certified, backend.name, comps, fams, leaves, per_comp, linear,
                        violations, over, count, time.perf_counter() - start)
+
+
+def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray:
+    """Which X entry to halve in each piece: the one that moves the worst row the most.
+
+    The worst row's sensitivity to each moving entry is its derivative at the piece's
+    centre (the span's Jacobian function on point arguments) times the entry's width; the
+    widest weighted side would split parameters the row hardly depends on. Any choice is
+    sound: this only decides how fast the pieces get proven.
+    """
+    moving = tuple(int(i) for i in np.flatnonzero(split_box > 0))
+    worst = np.argmax(ex, axis=1)
+    width = (bhi - blo)[:, moving]
+    col = np.empty(len(ivs), dtype=int)
+    owner = np.array([span_of(problem, a, b) for a, b in ivs], dtype=int)
+    for j in np.unique(owner):
+        rows = np.flatnonzero(owner == j)
+        mid = 0.5 * (ivs[rows, 0] + ivs[rows, 1])
+        u, _ = local_time(problem, j, mid, mid)
+        u = np.clip(u, 0.0, 1.0)[:, None]
+        xm = 0.5 * (blo[rows] + bhi[rows])
+        jac_lo, jac_hi = (a[0] for a in backend.bound(j, len(rows)).jac_x([u, xm], [u, xm],
+                                                                          moving))
+        jac = 0.5 * (jac_lo + jac_hi).reshape(len(rows), len(moving), -1)  # (piece, col, row)
+        sens = np.abs(jac[np.arange(len(rows)), :, worst[rows]]) * width[rows]
+        sens = np.where(np.isfinite(sens), sens, np.inf)
+        col[rows] = np.asarray(moving)[np.argmax(sens, axis=1)]
+    return col
 
 
 def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):
