@@ -54,10 +54,12 @@ inequalities:
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}
 inflate:                            # `motionspec inflate plan.json -o box.json`
-  parameters:                       # third coefficient of the sagittal joints, as for HOAP-3
+  parameters:                       # third coefficient of the sagittal joints, as for HOAP-3,
     - joints: [right_hip_pitch_joint, right_knee_joint, right_ankle_pitch_joint,
-               left_hip_pitch_joint, left_knee_joint, left_ankle_pitch_joint]
-      index: 2
+               left_hip_pitch_joint, left_knee_joint, left_ankle_pitch_joint,
+               left_hip_roll_joint, right_hip_roll_joint]
+      index: 2                      # and of the hip rolls: the contact's y and y speed are
+                                    # held, which the sagittal joints alone barely move
   weights: distance                 # distance to the first violation along each axis, per sign
   backend: taylor
   tolerance: 0.02                   # delta maximal to 2 %
