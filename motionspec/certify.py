@@ -104,10 +104,11 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     """Prove every inequality for every X in [x_lo, x_hi] and every t, or say where not.
 
     Branch and bound over pieces (box of X) x (time interval): a piece whose enclosure
-    crosses a limit is bisected in time, or, with ``split_box`` (one weight per X entry,
-    0 for entries that do not move), along its widest weighted side of the box once its time
-    interval has been halved twice. Pieces past ``max_depth`` splits, ``max_pieces`` or the
-    ``deadline`` (``time.perf_counter()``) are left unproven and sampled for violations.
+    crosses a limit is bisected in time, or, with ``split_box`` (one value per X entry,
+    > 0 for the entries that move), along the entry that moves its worst row most
+    (:func:`_split_columns`) once its time interval has been halved twice. Pieces past
+    ``max_depth`` splits, ``max_pieces`` or the ``deadline`` (``time.perf_counter()``) are
+    left unproven and sampled for violations.
     """
     start = time.perf_counter()
     _, meta = problem.certificate_function
@@ -138,9 +139,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         if not len(ivs):
             break
         if split_box is not None:
-            side = np.where(split_box > 0, (bhi - blo) / np.where(split_box > 0, split_box, 1),
-                            0.0)
-            by_box = (tdepth >= 2) & (side.max(axis=1) > 0)
+            by_box = (tdepth >= 2) & ((bhi - blo)[:, split_box > 0] > 0).any(axis=1)
         else:
             by_box = np.zeros(len(ivs), dtype=bool)
         mid_t = 0.5 * (ivs[:, 0] + ivs[:, 1])
@@ -186,9 +185,9 @@ def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray
     """Which X entry to halve in each piece: the one that moves the worst row the most.
 
     The worst row's sensitivity to each moving entry is its derivative at the piece's
-    centre (the span's Jacobian function on point arguments) times the entry's width; the
-    widest weighted side would split parameters the row hardly depends on. Any choice is
-    sound: this only decides how fast the pieces get proven.
+    centre (the span's Jacobian function on point arguments) times the entry's width;
+    halving the widest side instead would often split parameters the row hardly depends
+    on. Any choice is sound: this only decides how fast the pieces get proven.
     """
     moving = tuple(int(i) for i in np.flatnonzero(split_box > 0))
     worst = np.argmax(ex, axis=1)

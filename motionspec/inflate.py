@@ -2,9 +2,10 @@
 
 Every motion in the box satisfies every inequality for every t: the box is accepted only
 when a verified backend proves it, by branch and bound over (box of X) x (time interval):
-time intervals are bisected first (cheap), then the box itself along its widest weighted
-side. A sampled point of a sub-box past a limit is a counterexample: no larger box can be
-safe, so delta is bounded by the smallest delta whose box contains it (the seed's rule).
+time intervals are bisected first (cheap), then the box itself along the parameter that
+moves the piece's worst constraint most. A sampled point of a sub-box past a limit is a
+counterexample: no larger box can be safe, so delta is bounded by the smallest delta whose
+box contains it (the seed's rule).
 
 delta is then found by bisection between the largest certified value and the smallest
 value refuted or left unproven, to a relative tolerance; the best certified delta is never
