@@ -130,16 +130,16 @@ def _task_row(name: str, tmp: Path, args) -> dict:
     return row
 
 
-def _scaling_row(label: str, joints: str, tmp: Path, repeats: int) -> dict:
+def _scaling_row(index: int, label: str, joints: str, tmp: Path, repeats: int) -> dict:
     text = (ROOT / "tasks" / "hoap3_kick.yaml").read_text()
     robot = "robot: ../robots/hoap3/hoap3.yaml"
     text = text.replace(robot, f"robot: {(ROOT / 'robots/hoap3/hoap3.yaml').as_posix()}")
     lines = [ln for ln in text.splitlines() if ln.startswith("joints:")]
     assert len(lines) == 1
     text = text.replace(lines[0], f"joints: {joints}")
-    task = tmp / f"kick_{len(label)}.yaml"
+    task = tmp / f"kick_{index}.yaml"
     task.write_text(text)
-    out = tmp / f"kick_{len(label)}.json"
+    out = tmp / f"kick_{index}.json"
     return {"joints": label, "plan": _plan(task, out, repeats)}
 
 
@@ -185,9 +185,9 @@ def main(argv: list[str] | None = None) -> int:
             con.print(f"[dim]{name}...[/]")
             raw["tasks"].append(_task_row(name, tmp, args))
         if args.scaling:
-            for label, joints in SCALING.items():
+            for index, (label, joints) in enumerate(SCALING.items()):
                 con.print(f"[dim]kick, planned joints: {label}...[/]")
-                raw["scaling"].append(_scaling_row(label, joints, tmp, args.repeats))
+                raw["scaling"].append(_scaling_row(index, label, joints, tmp, args.repeats))
     raw["total_s"] = time.perf_counter() - start
 
     style = rich_box.MARKDOWN if args.markdown else rich_box.SIMPLE_HEAD

@@ -70,8 +70,7 @@ def margins(problem: Problem, x: np.ndarray, s: np.ndarray) -> Margins:
     for term in problem.inequalities:
         v = values[term.label]
         m = np.minimum(term.upper - v, v - term.lower)
-        s0, s1 = term.window
-        m = np.where(((s >= s0) & (s <= s1))[:, None], m, np.inf)  # outside its window: free
+        m = np.where(term.active(s)[:, None], m, np.inf)  # outside its window: free
         if not np.isfinite(m).any():
             continue
         i, c = np.unravel_index(int(np.argmin(m)), m.shape)

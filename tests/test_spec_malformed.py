@@ -11,13 +11,13 @@ import importlib.util
 import os
 import shutil
 import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from conftest import fifo_watchdog
 
 from motionspec.errors import SpecError
 from motionspec.spec import load_task
@@ -317,28 +317,9 @@ def test_schema_error_keeps_every_error(workspace: Path) -> None:
 def test_fifo_is_refused_without_blocking(workspace: Path) -> None:
     fifo = workspace / "tasks" / "task.yaml"
     os.mkfifo(fifo)
-    done = threading.Event()
-
-    def unblock() -> None:
-        # If the loader ever opened the FIFO blocking, a writer appearing releases it, so a
-        # regression fails the timing assertion instead of hanging the test run.
-        if done.wait(5.0):
-            return
-        while not done.is_set():
-            try:
-                os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
-            except OSError:
-                time.sleep(0.05)
-
-    watchdog = threading.Thread(target=unblock, daemon=True)
-    watchdog.start()
     start = time.perf_counter()
-    try:
-        with pytest.raises(SpecError) as info:
-            load_task(fifo)
-    finally:
-        done.set()
-        watchdog.join()
+    with fifo_watchdog(fifo), pytest.raises(SpecError) as info:
+        load_task(fifo)
     assert time.perf_counter() - start < 1.0
     check(info.value, fifo, Case("fifo", directory, "", "task file is a FIFO",
                                  "give a regular file"))

@@ -106,7 +106,7 @@ def test_windows_split_the_partition_and_free_the_grid(window_case) -> None:
     assert 0.4 <= m.where["clearance"][1] <= 0.6
 
 
-def test_reserve_pulls_planning_bounds_in(kick_plan, tmp_path) -> None:
+def test_reserve_pulls_planning_bounds_in(tmp_path) -> None:
     path = _task(tmp_path, "{type: joint_torque, reserve: 0.1}")
     problem = compile_task(load_task(path))
     term = next(t for t in problem.pointwise if t.type == "joint_torque")

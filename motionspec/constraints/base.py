@@ -196,6 +196,12 @@ class Inequality(Term):
         s0, s1 = self.spec.params.get("during", (0.0, 1.0))
         return float(s0), float(s1)
 
+    def active(self, s: np.ndarray) -> np.ndarray:
+        """Which normalised instants ``s`` lie in the window (booleans, shape of ``s``)."""
+        s0, s1 = self.window
+        s = np.asarray(s, dtype=float)
+        return (s >= s0) & (s <= s1)
+
     @property
     def reserve(self) -> float:
         """Fraction of each bound's span the planner keeps free (0: plan to the limit)."""

@@ -58,10 +58,9 @@ class InequalityGraphs:
     def active_components(self, s: np.ndarray) -> np.ndarray:
         """(len(s), n_values) booleans: which pointwise value components hold at each instant
         (their term's window ``during`` contains it)."""
-        s = np.asarray(s, dtype=float).reshape(-1, 1)
-        windows = np.array([t.window for t in self.pointwise
-                            for _ in t.components]).reshape(-1, 2)
-        return (s >= windows[:, 0]) & (s <= windows[:, 1])
+        s = np.asarray(s, dtype=float).ravel()
+        columns = [t.active(s) for t in self.pointwise for _ in t.components]
+        return np.column_stack(columns) if columns else np.zeros((len(s), 0), dtype=bool)
 
     @property
     def time_breaks(self) -> np.ndarray:
