@@ -74,19 +74,31 @@ class Certificate:
 
 
 def linear_excess(problem, x_lo: np.ndarray, x_hi: np.ndarray) -> dict[str, float]:
-    """Rigorous upper bound of ``A X - upper`` over the box, per family, for hull rows."""
+    """Rigorous upper bound of the violation of ``lower <= A X <= upper`` over the box, per
+    family: the larger of ``max A X - upper`` and ``lower - min A X`` (a row with an
+    infinite bound on one side has nothing to prove there)."""
     out: dict[str, float] = {}
     x_lo, x_hi = np.asarray(x_lo, dtype=float), np.asarray(x_hi, dtype=float)
     for term in problem.linear:
         rows = term.linear_rows()
-        a = rows.A
-        # max over the box of a . x, plus a bound on the float error of the dot product.
-        top = np.maximum(a * x_lo, a * x_hi).sum(axis=1)
-        err = (a.shape[1] + 2) * GAMMA * (np.abs(a) * np.maximum(np.abs(x_lo), np.abs(x_hi))
-                                          ).sum(axis=1)
-        bound = np.nextafter(top + err - rows.upper + np.abs(rows.upper) * GAMMA, np.inf)
-        out[term.family] = max(out.get(term.family, -np.inf), float(bound.max()))
+        worst = -np.inf
+        # lower <= A X is -A X <= -lower: the same bound as the upper side, mirrored.
+        for a, bound in ((rows.A, rows.upper), (-rows.A, -rows.lower)):
+            keep = np.isfinite(bound)
+            if not keep.any():
+                continue
+            worst = max(worst, float(_row_bound(a[keep], bound[keep], x_lo, x_hi).max()))
+        out[term.family] = max(out.get(term.family, -np.inf), worst)
     return out
+
+
+def _row_bound(a: np.ndarray, bound: np.ndarray, x_lo: np.ndarray,
+               x_hi: np.ndarray) -> np.ndarray:
+    """Upper bound of ``a . x - bound`` over the box, rounding error of the dot included."""
+    top = np.maximum(a * x_lo, a * x_hi).sum(axis=1)
+    err = (a.shape[1] + 2) * GAMMA * (np.abs(a) * np.maximum(np.abs(x_lo), np.abs(x_hi))
+                                      ).sum(axis=1)
+    return np.nextafter(top + err - bound + np.abs(bound) * GAMMA, np.inf)
 
 
 def _excess(upper_b: np.ndarray, intervals: np.ndarray, windows: np.ndarray) -> np.ndarray:

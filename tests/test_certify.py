@@ -184,3 +184,46 @@ def test_taylor_sums_stay_rigorous_under_cancellation():
     one, big = np.array([1.0]), np.array([1e16])
     lo, hi = _add((one, one), (big, big), (-big, -big))
     assert lo[0] <= 1.0 <= hi[0]
+
+
+def _linear_problem(a, lower, upper):
+    from types import SimpleNamespace
+
+    from motionspec.constraints.base import LinearRows
+
+    rows = LinearRows(a, lower, upper, tuple(range(len(a))), ((0.0, 1.0),) * len(a))
+    term = SimpleNamespace(family="plugin", linear_rows=lambda: rows)
+    return SimpleNamespace(linear=[term])
+
+
+def test_a_finite_lower_linear_bound_is_certified_only_when_it_holds():
+    """Pins the bug where the hull check read only ``upper``: a plugin's linear term with a
+    finite lower bound was certified while X broke it."""
+    from motionspec.certify import linear_excess
+
+    problem = _linear_problem(np.array([[1.0, 2.0]]), np.array([1.0]), np.array([np.inf]))
+    x_bad, x_good = np.array([0.1, 0.2]), np.array([0.5, 0.5])  # A x = 0.5 < 1, 1.5 >= 1
+    assert linear_excess(problem, x_bad, x_bad)["plugin"] > 0.49
+    assert linear_excess(problem, x_good, x_good)["plugin"] < 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.integers(1, 6), cols=st.integers(1, 6))
+def test_linear_excess_bounds_every_violation_in_the_box(seed, rows, cols):
+    from motionspec.certify import linear_excess
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-3, 3, size=(rows, 1))
+    centre = rng.normal(size=cols)
+    lower = a @ centre - rng.uniform(-1, 2, size=rows)
+    upper = a @ centre + rng.uniform(-1, 2, size=rows)
+    lower[rng.uniform(size=rows) < 0.3] = -np.inf
+    upper[rng.uniform(size=rows) < 0.3] = np.inf
+    lo = centre - rng.uniform(0, 1, size=cols)
+    hi = centre + rng.uniform(0, 1, size=cols)
+    bound = linear_excess(_linear_problem(a, lower, upper), lo, hi)["plugin"]
+    corners = (np.arange(2**cols)[:, None] >> np.arange(cols)) & 1
+    xs = np.vstack([np.where(corners, hi, lo), lo + rng.uniform(size=(200, cols)) * (hi - lo)])
+    ax = xs @ a.T
+    worst = np.max(np.maximum(ax - upper, lower - ax))
+    assert worst <= bound
