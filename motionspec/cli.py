@@ -10,6 +10,7 @@ import csv
 import io
 import os
 import sys
+import warnings
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -43,12 +44,20 @@ def _fail(exc: MotionspecError) -> None:
     raise typer.Exit(exc.exit_code)
 
 
+def _warn_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+               file: Any = None, line: str | None = None) -> None:
+    """A warning as one line on stderr (Python's default adds the source line that raised it)."""
+    _err.print(f"[yellow]warning:[/] {escape(' '.join(str(message).split()))}", soft_wrap=True)
+
+
 @contextmanager
 def _errors():
-    try:
-        yield
-    except MotionspecError as exc:
-        _fail(exc)
+    with warnings.catch_warnings():
+        warnings.showwarning = _warn_line
+        try:
+            yield
+        except MotionspecError as exc:
+            _fail(exc)
 
 
 @contextmanager

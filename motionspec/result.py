@@ -31,10 +31,12 @@ import numpy as np
 
 from motionspec import __version__
 from motionspec.errors import Origin, SpecError
+from motionspec.result_checks import check_document
+from motionspec.spec.loader import rephrase_schema_error
 from motionspec.spec.model import FrameSpec
 from motionspec.spec.packaged import PackagedFile, PackagedFileError, sha256_of
 from motionspec.spec.schemas import load_schema
-from motionspec.spec.yaml_io import decode_utf8, read_regular_file
+from motionspec.spec.yaml_io import decode_utf8, format_path, read_regular_file
 
 FORMAT = "motionspec.result/1"
 
@@ -224,8 +226,8 @@ def validate_document(doc: dict[str, Any], where: str) -> None:
     error = jsonschema.exceptions.best_match(
         jsonschema.Draft202012Validator(schema).iter_errors(doc))
     if error is not None:
-        path = ".".join(str(p) for p in error.absolute_path) or "(top level)"
-        raise SpecError(Origin(where, None, path), error.message,
+        path, problem, _ = rephrase_schema_error(error, "result")
+        raise SpecError(Origin(where, None, format_path(path) or "(top level)"), problem,
                         "regenerate the file with motionspec")
 
 
@@ -301,7 +303,9 @@ def _constant(name: str) -> Any:
 
 
 def read_json(path: str | Path) -> dict[str, Any]:
-    """Read and validate a result file (type and size checked before opening)."""
+    """Read and validate a result file (type and size checked before opening): the schema,
+    then the cross-field checks of :func:`motionspec.result_checks.check_document`, so a
+    caller may index and allocate from any field the schema describes."""
     raw = read_regular_file(path, what="result file", max_bytes=64 << 20)
     try:
         data = json.loads(decode_utf8(raw, str(path), "result file"),
@@ -313,6 +317,7 @@ def read_json(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise SpecError(str(path), "a result file holds a JSON object", "pass a result file")
     validate_document(data, str(path))
+    check_document(data, str(path))
     return data
 
 

@@ -152,7 +152,7 @@ def test_failed_write_keeps_the_old_file(kick_plan, tmp_path) -> None:
     before = out.read_bytes()
     # Valid for the schema, but json cannot encode it.
     doc = _portable(kick_plan.doc)
-    doc["margins"]["grid"]["extra"] = {"not": object()}
+    doc["solver"]["extra"] = {"not": object()}
     with pytest.raises(TypeError):
         write_json(doc, out)
     assert out.read_bytes() == before

@@ -5,7 +5,11 @@ Raw IPOPT strings stop here; the rest of the package sees :data:`STATUS` values.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import casadi as ca
@@ -26,6 +30,33 @@ STATUS = {
     "Invalid_Number_Detected": "invalid_number",
 }
 SUCCESS = {"optimal", "acceptable"}
+
+
+@contextmanager
+def interrupts_seen() -> Iterator[list[int]]:
+    """Record SIGINTs delivered while the block runs, then hand them on as before.
+
+    CasADi turns the KeyboardInterrupt that Python raises in its callback into an IPOPT
+    status (``NonIpopt_Exception_Thrown`` or ``User_Requested_Stop``) and swallows it, so
+    without a record an interrupted solve would look like a failed one.
+    """
+    seen: list[int] = []
+    previous = signal.getsignal(signal.SIGINT)
+    # Handlers can only be installed from the main thread; elsewhere nothing is recorded
+    # and the solve behaves as before.
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+        yield seen
+        return
+
+    def record(signum: int, frame: object) -> None:
+        seen.append(signum)
+        previous(signum, frame)
+
+    signal.signal(signal.SIGINT, record)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass
@@ -66,12 +97,20 @@ class IpoptSolver:
 
     def solve(self, x0: np.ndarray, p: np.ndarray, lbg: np.ndarray | None = None,
               ubg: np.ndarray | None = None) -> tuple[np.ndarray, float, SolveStats]:
-        """Solve from ``x0`` with targets ``p``; returns (X, cost, stats)."""
+        """Solve from ``x0`` with targets ``p``; returns (X, cost, stats).
+
+        A SIGINT during the solve raises KeyboardInterrupt here (the CLI exits 130), not a
+        failed status.
+        """
         start = time.perf_counter()
-        out = self.solver(
-            x0=x0, p=p, lbx=self.nlp.lbx, ubx=self.nlp.ubx,
-            lbg=self.nlp.lbg if lbg is None else lbg, ubg=self.nlp.ubg if ubg is None else ubg,
-        )
+        with interrupts_seen() as seen:
+            out = self.solver(
+                x0=x0, p=p, lbx=self.nlp.lbx, ubx=self.nlp.ubx,
+                lbg=self.nlp.lbg if lbg is None else lbg,
+                ubg=self.nlp.ubg if ubg is None else ubg,
+            )
+        if seen:
+            raise KeyboardInterrupt
         elapsed = time.perf_counter() - start
         stats = self.solver.stats()
         raw = stats.get("return_status", "unknown")

@@ -17,6 +17,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,8 +80,86 @@ def _load(library: Path) -> tuple[ca.Function, ...]:
     return tuple(ca.external(name, str(library)) for name in NAMES)
 
 
+class CacheWarning(UserWarning):
+    """The kernel cache cannot be used; the kernels run interpreted (slower, same results)."""
+
+
+def _digest_file(library: Path) -> Path:
+    return library.with_name(library.name + ".sha256")
+
+
+def _fingerprint(library: Path) -> str:
+    """``"<size> <sha256>"`` of a library's bytes, as written beside it."""
+    data = library.read_bytes()
+    return f"{len(data)} {hashlib.sha256(data).hexdigest()}"
+
+
+def _intact(library: Path) -> bool:
+    """Whether ``library`` is a regular file whose size and hash are the ones recorded.
+
+    A truncated library would be mapped by dlopen and kill the process with SIGBUS on first
+    use, and an empty one makes CasADi raise: neither may reach :func:`ca.external`.
+    """
+    try:
+        if not library.is_file():
+            return False
+        recorded = _digest_file(library).read_text(encoding="ascii").split()
+        size = library.stat().st_size
+        if len(recorded) != 2 or recorded[0] != str(size):
+            return False  # cheap check first: no hashing of a file of the wrong size
+        return _fingerprint(library).split() == recorded
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _writable(folder: Path) -> str | None:
+    """None when files can be created in ``folder`` (made if missing), else why not.
+
+    Probed by creating a file, not with os.access: root passes every access check, and a
+    read-only mount is only seen by trying.
+    """
+    if folder.exists() and not folder.is_dir():
+        return "it is not a folder"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
+def _publish(data: bytes, target: Path) -> None:
+    """Write ``data`` to ``target`` through a temporary file and a rename, so that a
+    concurrent reader sees either no file or all of it."""
+    fd, staging = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(staging, target)
+    except BaseException:
+        Path(staging).unlink(missing_ok=True)
+        raise
+
+
+def _interpreted(value: ca.Function, start: float, why: str | None = None) -> Kernels:
+    if why is not None:
+        warnings.warn(f"{why}; the NLP kernels run interpreted (slower, same results)",
+                      CacheWarning, stacklevel=3)
+    jac, grad, hess = _derivatives(value)
+    return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
+
+
 def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
-    """The kernels of ``value``: compiled (``auto``/``always``) or interpreted (``never``)."""
+    """The kernels of ``value``: compiled (``auto``/``always``) or interpreted (``never``).
+
+    A cached library is used only when its size and SHA-256 match the ones written beside
+    it (else it is rebuilt). With ``auto``, a cache folder that cannot be written is a
+    :class:`CacheWarning` and the kernels run interpreted; with ``always`` it is an error.
+    """
     start = time.perf_counter()
     value = ca.Function(NAMES[0], [value.sx_in(0)], value.call([value.sx_in(0)]),
                         value.name_in(), value.name_out())
@@ -89,12 +168,25 @@ def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
         if mode == "always":
             raise SolveError("solver.compile is 'always' but no C compiler was found; install "
                              "gcc (or set CC) or use solver.compile: auto")
-        jac, grad, hess = _derivatives(value)
-        return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
+        return _interpreted(value, start)
 
-    library = cache_dir() / f"kernels_{_key(value)}.so"
-    if library.exists():
-        return Kernels(value, *_load(library)[1:], True, True, time.perf_counter() - start)
+    folder = cache_dir()
+    library = folder / f"kernels_{_key(value)}.so"
+    if _intact(library):
+        try:
+            return Kernels(value, *_load(library)[1:], True, True, time.perf_counter() - start)
+        except RuntimeError:
+            pass  # intact bytes CasADi still refuses (another platform's file): rebuild
+    # Checked before the derivatives and the compiler, which take minutes on a large task.
+    problem = _writable(folder)
+    if problem is None and library.exists() and not library.is_file():
+        problem = f"{library.name} is not a regular file"
+    if problem is not None:
+        why = f"kernel cache {folder} cannot be written ({problem})"
+        if mode == "always":
+            raise SolveError(f"solver.compile is 'always' but the {why}; set MOTIONSPEC_CACHE "
+                             "to a writable folder")
+        return _interpreted(value, start, f"{why}; set MOTIONSPEC_CACHE to a writable folder")
 
     jac, grad, hess = _derivatives(value)
     with tempfile.TemporaryDirectory() as tmp:
@@ -109,9 +201,17 @@ def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
             if mode == "always":
                 raise SolveError(f"compiling the NLP kernels failed: {proc.stderr[-300:]}")
             return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
-        library.parent.mkdir(parents=True, exist_ok=True)
-        # Copy next to the target, then rename: a concurrent reader never sees half a file.
-        staging = library.with_name(f".{library.name}.{os.getpid()}")
-        shutil.copyfile(built, staging)
-        os.replace(staging, library)
+        data = built.read_bytes()
+        try:
+            # The library first, then its digest: a reader that finds a library without a
+            # matching digest rebuilds it rather than trusting it.
+            _publish(data, library)
+            digest = f"{len(data)} {hashlib.sha256(data).hexdigest()}\n"
+            _publish(digest.encode("ascii"), _digest_file(library))
+        except OSError as exc:
+            # The folder was writable a moment ago (disk full, removed): use this build once.
+            warnings.warn(f"kernel cache {folder}: cannot store {library.name} "
+                          f"({exc.strerror or exc}); it is compiled again next run",
+                          CacheWarning, stacklevel=2)
+            return Kernels(value, *_load(built)[1:], True, False, time.perf_counter() - start)
     return Kernels(value, *_load(library)[1:], True, False, time.perf_counter() - start)

@@ -68,7 +68,8 @@ from motionspec.spec.yaml_io import (
     read_regular_file,
 )
 
-__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "load_robot", "load_task"]
+__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "load_robot", "load_task",
+           "rephrase_schema_error"]
 
 #: Derivative names accepted in ``basis.start`` / ``basis.end`` and their orders.
 DERIVATIVES: dict[str, int] = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4}
@@ -206,8 +207,10 @@ def _in_property_names(error: ValidationError) -> bool:
     return "propertyNames" in error.absolute_schema_path
 
 
-def _rephrase(error: ValidationError, schema_name: str) -> tuple[KeyPath, str, str]:
-    """A jsonschema error as ``(key path, problem, fix)`` for a one-line message."""
+def rephrase_schema_error(error: ValidationError,
+                          schema_name: str) -> tuple[KeyPath, str, str]:
+    """A jsonschema error as ``(key path, problem, fix)`` for a one-line message (values
+    quoted short, however large the instance)."""
     path: KeyPath = tuple(error.absolute_path)
     kind, value, instance, schema = error.validator, error.validator_value, error.instance, (
         error.schema if isinstance(error.schema, dict) else {}
@@ -295,7 +298,7 @@ def _validate(
     rest = sorted((e for e in errors if e is not best), key=relevance, reverse=True)
     found: list[SpecError] = []
     for error in [best, *rest]:
-        path, problem, fix = _rephrase(error, schema_name)
+        path, problem, fix = rephrase_schema_error(error, schema_name)
         found.append(ctx.fail((*prefix, *path), problem, fix))
     first = found[0]
     first.errors = found  # type: ignore[attr-defined]
