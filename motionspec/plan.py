@@ -10,19 +10,17 @@ import numpy as np
 
 from motionspec import registry
 from motionspec.backends.base import Backend
-from motionspec.certify import Certificate, certify
+from motionspec.certify import certify
 from motionspec.errors import SolveError, SpecError
 from motionspec.evaluate import Margins, equality_residuals, margins
+from motionspec.sip import semi_infinite as sip
 from motionspec.sip.ipopt import SUCCESS, IpoptSolver, SolveStats
 from motionspec.sip.kernels import Kernels, build_kernels
-from motionspec.sip.meta import CertificateMeta
 from motionspec.sip.nlp import build_nlp
 from motionspec.sip.problem import Problem, compile_task
 from motionspec.spec.model import TaskSpec
 
 DENSE_SAMPLES = 2001
-MAX_ROUNDS = 4
-TIGHTEN_SLACK = 0.5  # tighten by 1.5x the excess: the next enclosure moves with the values
 
 Progress = Callable[[str], None]
 
@@ -52,6 +50,15 @@ class PlanResult:
         return bool(self.certificate and self.certificate.get("certified"))
 
 
+class UncertifiedPlanError(SolveError):
+    """The semi-infinite method's budget ended before a certificate (exit code 1): no
+    result claiming safety is written. ``result`` is the last, uncertified, plan."""
+
+    def __init__(self, message: str, result: PlanResult) -> None:
+        super().__init__(message)
+        self.result = result
+
+
 def grid_samples(n: int, breaks: np.ndarray = ()) -> np.ndarray:
     """``n`` evenly spaced normalised instants including both ends, plus ``breaks`` (the
     inequalities' window edges, so that a window's bound is sampled where it starts)."""
@@ -63,12 +70,16 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     """Plan the task's motion on a grid of ``points`` instants (default: the task's).
 
     With a verified backend (the task's ``backend.name``, or ``verify``), the grid solution
-    is then certified (hybrid planning): intervals whose enclosure crosses a limit are
-    bisected; a true violation adds its instant to the grid, an over-estimate tightens that
-    constraint at the interval's midpoint by the measured excess; the NLP is re-solved
-    warm-started, until certified or ``MAX_ROUNDS`` re-solves are spent.
+    is then certified with the real limits over every time interval; where it is not, the
+    semi-infinite method of ``solver.sip`` (:mod:`motionspec.sip.semi_infinite`; default:
+    restriction of the right-hand side with exchange of local maximisers) re-solves the
+    grid NLP, warm-started, until certified or ``solver.sip_rounds`` rounds or
+    ``solver.sip_seconds`` are spent. The result's ``certificate.sip`` records the rounds
+    and the price of safety (certified cost over the plain grid's, in %).
 
-    Raises :class:`SolveError` when IPOPT does not converge.
+    Raises :class:`SolveError` when IPOPT does not converge (naming the family the last
+    iterate violates most), and :class:`UncertifiedPlanError` (a SolveError: exit code 1; its
+    ``result`` holds the uncertified plan) when the budget ends before a certificate.
     """
     say = progress or (lambda _msg: None)
     times: dict[str, float] = {}
@@ -90,39 +101,127 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     say("solving with IPOPT")
     x, cost, stats = solver.solve(problem.initial_guess(), problem.targets().values)
     times["solve"] = stats.solve_time
-    _check(stats, task)
+    _check(stats, task, problem, x)
 
     certificate = None
     backend_cls = _backend_class(task) if verify is None else verify
     if backend_cls.verified:
-        backend = backend_cls(problem, task.backend.options)
-        n_values = sum(len(t.components) for t in problem.pointwise)
-        meta = problem.certificate_function[1]
-        tightening = np.zeros((len(samples), n_values))
-        for round_ in range(MAX_ROUNDS + 1):
-            say(f"certifying with the {backend.name} backend (round {round_ + 1})")
-            start = time.perf_counter()
-            cert = certify(problem, x, x, backend, intervals=task.backend.intervals)
-            times["certify"] = times.get("certify", 0.0) + time.perf_counter() - start
-            if cert.certified or round_ == MAX_ROUNDS:
-                break
-            samples, tightening = _refine(samples, tightening, cert, meta)
-            say(f"re-solving on {len(samples)} grid points")
-            nlp = build_nlp(problem, samples, kernels, tightening)
-            solver = IpoptSolver.build(nlp, task.solver)
-            x, cost, stats = solver.solve(x, problem.targets().values)
-            times["solve"] += stats.solve_time
-            _check(stats, task)
-        certificate = cert.as_dict() | {"rounds": round_ + 1}
+        x, cost, stats, samples, certificate = _semi_infinite(
+            problem, kernels, x, cost, stats, samples, backend_cls(problem, task.backend.options),
+            say, times)
 
     say("checking the motion")
-    return PlanResult(
+    result = PlanResult(
         problem=problem, x=x, cost=cost, stats=stats, samples=samples,
         grid_margins=margins(problem, x, samples),
         dense_margins=margins(problem, x, np.linspace(0.0, 1.0, DENSE_SAMPLES)),
         residuals=equality_residuals(problem, x), kernels=kernels, times=times,
         certificate=certificate,
     )
+    if certificate is not None and not certificate["certified"]:
+        record = certificate["sip"]
+        last = record["rounds"][-1]
+        raise UncertifiedPlanError(
+            f"{task.file}: {last['family']} limits not certified within "
+            f"{len(record['rounds'])} round(s) of {record['method']} "
+            f"({sum(r['seconds'] for r in record['rounds']):.1f} s): "
+            f"worst excess {last['worst_excess']:+.3g} {last['unit']} ({last['component']}); "
+            "the limits may not be reachable: loosen them, or raise solver.sip_rounds / "
+            "solver.sip_seconds", result)
+    return result
+
+
+def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: float,
+                   stats: SolveStats, samples: np.ndarray, backend: Backend, say: Progress,
+                   times: dict[str, float]):
+    """Certify the grid solution with the real limits; while it is not certified, re-solve
+    the grid NLP the task's ``solver.sip`` method makes of the certificate (see
+    :mod:`motionspec.sip.semi_infinite`), warm-started, within ``solver.sip_rounds``
+    rounds and ``solver.sip_seconds``. Returns (X, cost, stats, grid, certificate dict)."""
+    task = problem.task
+    settings = task.solver
+    started = time.perf_counter()
+    deadline = started + settings.sip_seconds
+    fraction = settings.sip_eps if settings.sip == "restriction" else 0.0
+    n_values = sum(len(t.components) for t in problem.pointwise)
+    grid = sip.Grid(np.asarray(samples, dtype=float), np.zeros((len(samples), n_values)))
+    grid_cost = cost
+    rounds: list[sip.Round] = []
+    added, solved_eps, round_start = 0, 0.0, started  # round 1 is the plain grid's solve
+    # Components restricted so far: those a round found failing. A row that never fails
+    # is left at its limit (restricting a row that an equality pins near its bound, such
+    # as a foot's clearance at lift-off, would make the NLP infeasible for nothing).
+    restricted = np.zeros(n_values, dtype=bool)
+    while True:
+        t0 = time.perf_counter()
+        last = len(rounds) + 1 >= settings.sip_rounds or t0 >= deadline
+        eps = sip.span_eps(problem, fraction, x)
+        brackets, sampled, comp = sip.sampled_brackets(problem, x, eps, DENSE_SAMPLES)
+        if sampled > 0 and settings.sip != "tighten" and not last:
+            # A dense sample is past a limit: no certificate can succeed, and enclosing the
+            # violations down to the bisection depth is the slowest part of a failed one.
+            family, component, unit = sip.component_of(problem, comp)
+            cert, by, worst = None, "samples", sampled
+        else:
+            say(f"certifying with the {backend.name} backend (round {len(rounds) + 1})")
+            cert = certify(problem, x, x, backend, intervals=task.backend.intervals,
+                           deadline=deadline)
+            times["certify"] = times.get("certify", 0.0) + time.perf_counter() - t0
+            worst, family, component = sip.worst_row(cert)
+            by, unit = "certificate", sip.row_unit(problem, family)
+        certified = cert is not None and cert.certified
+        rounds.append(sip.Round(added, solved_eps, len(grid.samples), by, worst, family,
+                                component, unit, certified, time.perf_counter() - round_start))
+        say(f"round {len(rounds)}: {added} instant(s) added ({len(grid.samples)} grid points), "
+            f"eps {solved_eps:.3g} of each span; worst excess ({by}) {family} {worst:+.3g} "
+            f"{unit}" + (": certified" if certified else ""))
+        if certified or last or time.perf_counter() >= deadline:
+            break
+        if settings.sip == "tighten":
+            added = sip.tighten(problem, cert, grid)
+        else:
+            if cert is not None:
+                brackets += sip.certificate_brackets(problem, cert, grid.samples)
+            restricted[[b.component for b in brackets]] = True
+            eps = np.where(restricted, eps, 0.0)
+            grid.restrict(eps)
+            added = sip.exchange(problem, x, brackets, grid, eps)
+        round_start = time.perf_counter()
+        x, cost, stats, fraction = _resolve(problem, kernels, grid, x, fraction, say, times)
+        solved_eps = fraction
+    certificate = cert.as_dict() | {"rounds": len(rounds), "sip": {
+        "method": settings.sip,
+        "rounds": [r.as_dict() for r in rounds],
+        "grid_cost": grid_cost,
+        "cost": cost,
+        "price_of_safety_percent": 100.0 * (cost - grid_cost) / abs(grid_cost)
+        if grid_cost else 0.0,
+    }}
+    return x, cost, stats, grid.samples, certificate
+
+
+def _resolve(problem: Problem, kernels: Kernels, grid: sip.Grid, x: np.ndarray,
+             fraction: float, say: Progress, times: dict[str, float]):
+    """The grid NLP on ``grid``, warm-started at ``x``. A restricted NLP IPOPT cannot solve
+    has its restriction halved (Mitsos: a smaller eps keeps the restricted problem
+    feasible), down to no restriction. Returns (X, cost, stats, the restriction used)."""
+    task = problem.task
+    while True:
+        say(f"re-solving on {len(grid.samples)} grid points")
+        t0 = time.perf_counter()
+        nlp = build_nlp(problem, grid.samples, kernels, grid.tightening)
+        solver = IpoptSolver.build(nlp, task.solver)
+        times["build"] += time.perf_counter() - t0
+        x_new, cost, stats = solver.solve(x, problem.targets().values)
+        times["solve"] += stats.solve_time
+        if stats.status in SUCCESS or not grid.tightening.any():
+            _check(stats, task, problem, x_new)
+            return x_new, cost, stats, fraction
+        say(f"IPOPT: {stats.ipopt_status} with eps {fraction:.3g}; halving the restriction")
+        grid.tightening *= 0.5
+        fraction *= 0.5
+        if fraction < 1e-6:
+            grid.tightening[:] = 0.0
 
 
 def _backend_class(task: TaskSpec) -> type[Backend]:
@@ -133,29 +232,20 @@ def _backend_class(task: TaskSpec) -> type[Backend]:
     return backends.get(task.backend.name)
 
 
-def _check(stats: SolveStats, task: TaskSpec) -> None:
-    if stats.status not in SUCCESS:
-        raise SolveError(
-            f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
-            "iterations; check that the equality targets are reachable within the limits, "
-            "or raise solver.max_iter"
-        )
-
-
-def _refine(samples: np.ndarray, tightening: np.ndarray, cert: Certificate,
-            meta: CertificateMeta) -> tuple[np.ndarray, np.ndarray]:
-    """The grid for the next round: instants of true violations, and interval midpoints
-    where the enclosure over-estimates, with that constraint tightened by the excess."""
-    new_s, new_t = [], []
-    n = tightening.shape[1]
-    for s, *_ in cert.violations:
-        new_s.append(s)
-        new_t.append(np.zeros(n))
-    for a, b, r, excess in cert.overestimated:
-        row = np.zeros(n)
-        row[meta.component[r]] = excess * meta.scale[r] * (1.0 + TIGHTEN_SLACK)
-        new_s.append(0.5 * (a + b))
-        new_t.append(row)
-    if not new_s:
-        return samples, tightening
-    return (np.concatenate([samples, new_s]), np.vstack([tightening, new_t]))
+def _check(stats: SolveStats, task: TaskSpec, problem: Problem, x: np.ndarray) -> None:
+    """A SolveError unless IPOPT succeeded, naming the constraint family its last iterate
+    is furthest past (often the limit that cannot be met) and by how much."""
+    if stats.status in SUCCESS:
+        return
+    dense = margins(problem, x, np.linspace(0.0, 1.0, DENSE_SAMPLES))
+    worst = min(dense.worst, key=dense.worst.get, default=None)
+    hint = ""
+    if worst is not None and dense.worst[worst] < 0:
+        comp, s = dense.where[worst]
+        hint = (f"; its last iterate is furthest past the {worst} limits: "
+                f"{-dense.worst[worst]:.3g} {dense.units[worst]} ({comp} at s = {s:.3f})")
+    raise SolveError(
+        f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
+        f"iterations{hint}; check that the equality targets are reachable within the "
+        "limits, or raise solver.max_iter"
+    )

@@ -121,9 +121,13 @@ class BackendSpec:
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """IPOPT settings.
+    """IPOPT settings and the semi-infinite method's.
 
     ``compile``: ``auto`` (C code when a compiler exists), ``always`` or ``never``.
+    ``sip``: how a certified plan re-solves where its certificate fails (``restriction``,
+    ``exchange`` or ``tighten``, see :mod:`motionspec.sip.semi_infinite`); ``sip_rounds``
+    and ``sip_seconds`` bound the certificate rounds and their time; ``sip_eps`` is the
+    restriction, a fraction of each pointwise bound's span.
     """
 
     max_iter: int = 1000
@@ -131,6 +135,10 @@ class SolverSpec:
     print_level: int = 0
     compile: str = "auto"
     options: dict[str, Any] = field(default_factory=dict)
+    sip: str = "restriction"
+    sip_rounds: int = 5
+    sip_seconds: float = 120.0
+    sip_eps: float = 1e-3
 
 
 @dataclass(frozen=True)
