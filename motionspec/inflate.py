@@ -35,41 +35,12 @@ from motionspec.certify import certify, linear_excess
 from motionspec.errors import Origin, SpecError
 from motionspec.evaluate import margins
 from motionspec.sip.problem import Problem
+from motionspec.spec.loader import inflate_schema, rephrase_schema_error, resolve_inflate
+from motionspec.spec.yaml_io import format_path
 
-SCHEMA: dict[str, Any] = {
-    "type": "object",
-    "properties": {
-        "parameters": {
-            "type": "array", "minItems": 1,
-            "items": {
-                "type": "object",
-                "properties": {
-                    "joints": {"type": "array", "items": {"type": "string"}, "minItems": 1},
-                    "index": {"oneOf": [{"type": "integer", "minimum": 0},
-                                        {"type": "array", "items": {"type": "integer",
-                                                                    "minimum": 0}}]},
-                    "duration": {"const": True},
-                },
-                "additionalProperties": False,
-            },
-        },
-        "weights": {"oneOf": [
-            {"enum": ["distance", "uniform", "linearized"]},
-            {"type": "object", "properties": {
-                "values": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}},
-                "lower": {"type": "array", "items": {"type": "number", "minimum": 0}},
-                "upper": {"type": "array", "items": {"type": "number", "minimum": 0}}},
-             "additionalProperties": False},
-        ]},
-        "backend": {"enum": ["interval", "taylor"]},
-        "tolerance": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
-        "intervals": {"type": "integer", "minimum": 4},
-        "seconds": {"type": "number", "exclusiveMinimum": 0},
-        "max_pieces": {"type": "integer", "minimum": 1},
-    },
-    "required": ["parameters"],
-    "additionalProperties": False,
-}
+#: The ``inflate:`` section's schema: the task schema's, so that ``motionspec validate``
+#: checks exactly what :func:`inflate_spec` reads.
+SCHEMA: dict[str, Any] = inflate_schema()
 
 
 @dataclass(frozen=True)
@@ -96,44 +67,18 @@ def inflate_spec(problem: Problem) -> InflateSpec:
                         "add inflate: {parameters: [{joints: [...], index: 2}]}")
     error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(SCHEMA)
                                              .iter_errors(raw))
-    if error is not None:
-        path = ".".join(["inflate", *(str(p) for p in error.absolute_path)])
-        raise SpecError(Origin(where, None, path), error.message,
-                        "see motionspec/inflate.py SCHEMA for the allowed keys")
-    groups = task.robot.groups
-    n_free = problem.basis.n_free
-    indices, labels = [], []
-    for k, item in enumerate(raw["parameters"]):
-        if item.get("duration"):
-            indices.append(0)
-            labels.append("T")
-            continue
-        if "joints" not in item or "index" not in item:
-            raise SpecError(Origin(where, None, f"inflate.parameters[{k}]"),
-                            "needs joints and index (or duration: true)",
-                            "e.g. {joints: [legs], index: 2}")
-        names: list[str] = []
-        for name in item["joints"]:
-            names.extend(groups.get(name, (name,)))
-        idx = item["index"] if isinstance(item["index"], list) else [item["index"]]
-        for name in names:
-            if name not in problem.joints:
-                raise SpecError(Origin(where, None, f"inflate.parameters[{k}].joints"),
-                                f"{name!r} is not a planned joint",
-                                f"use one of {', '.join(problem.joints)}")
-            for i in idx:
-                if i >= n_free:
-                    raise SpecError(Origin(where, None, f"inflate.parameters[{k}].index"),
-                                    f"index {i} is past the {n_free} free coefficients",
-                                    f"use 0 .. {n_free - 1}")
-                indices.append(1 + problem.joints.index(name) * n_free + i)
-                labels.append(f"{name}[{i}]")
-    if len(set(indices)) != len(indices):
-        raise SpecError(Origin(where, None, "inflate.parameters"), "a parameter is listed twice",
-                        "list each joint/index once")
+    if error is not None:  # a task built by hand: load_task has checked this already
+        path, problem_, fix = rephrase_schema_error(error, "task")
+        raise SpecError(Origin(where, None, format_path(("inflate", *path))), problem_, fix)
+
+    def fail(path: tuple, problem_: str, fix: str) -> SpecError:
+        return SpecError(Origin(where, None, format_path(path)), problem_, fix)
+
+    indices, labels = resolve_inflate(raw, problem.joints, task.robot.groups,
+                                      problem.basis.n_free, fail)
     opts = {k: raw[k] for k in ("weights", "backend", "tolerance", "intervals", "seconds",
                                 "max_pieces") if k in raw}
-    return InflateSpec(tuple(indices), tuple(labels), **opts)
+    return InflateSpec(indices, labels, **opts)
 
 
 @dataclass

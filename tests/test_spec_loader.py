@@ -97,7 +97,9 @@ def test_valid_task() -> None:
     expected = yaml.safe_load(KICK.read_text(encoding="utf-8"))
     expected["solver"]["tol"] = 1e-8  # YAML 1.2 reading; PyYAML's 1.1 gives the string "1e-8"
     assert task.raw == expected
-    assert task.raw["inflate"] == {"ball.x": ["-2 cm", "2 cm"]}  # kept, not interpreted
+    # Checked, and kept as written: motionspec inflate resolves it against the compiled task.
+    assert task.raw["inflate"] == {"parameters": [{"joints": ["legs"], "index": 2}],
+                                   "weights": "distance"}
 
 
 def test_valid_task_terms() -> None:
@@ -314,7 +316,7 @@ inequalities:
   - {{type: zmp}}
 backend: {{name: taylor, points: 50, intervals: 100}}
 solver: {{max_iter: 1000, tol: 1e-8, print_level: 0, compile: auto}}
-inflate: {{ball.x: [-1 cm, 1 cm]}}
+inflate: {{parameters: [{{joints: [legs], index: 2}}]}}
 """
 
 
@@ -436,8 +438,7 @@ def test_task_schema_is_valid_and_closed() -> None:
     schema = load_schema("task")
     Draft202012Validator.check_schema(schema)
     assert find_schema("task") == REPO / "schemas" / "task.schema.json"
-    open_by_design = {("properties", "inflate"), ("properties", "backend", "properties", "options"),
-                      ("$defs", "term")}
+    open_by_design = {("properties", "backend", "properties", "options"), ("$defs", "term")}
 
     def walk(node: Any, where: tuple[str, ...]) -> None:
         if isinstance(node, dict):

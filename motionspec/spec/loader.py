@@ -68,8 +68,8 @@ from motionspec.spec.yaml_io import (
     read_regular_file,
 )
 
-__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "load_robot", "load_task",
-           "rephrase_schema_error"]
+__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "ErrorAt", "inflate_schema", "load_robot",
+           "load_task", "rephrase_schema_error", "resolve_inflate"]
 
 #: Derivative names accepted in ``basis.start`` / ``basis.end`` and their orders.
 DERIVATIVES: dict[str, int] = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4}
@@ -913,6 +913,107 @@ def _article(kind: str) -> str:
     return f"an {kind}" if kind[:1] in "aeiou" else f"a {kind}"
 
 
+#: Raises nothing itself: builds the error for (key path, problem, fix), which the caller
+#: raises, so the loader can add a line number and other callers need not.
+ErrorAt = Callable[[KeyPath, str, str], SpecError]
+
+
+def inflate_schema() -> dict[str, Any]:
+    """The JSON Schema of a task's ``inflate:`` section (a part of the task schema)."""
+    section: dict[str, Any] = load_schema("task")["properties"]["inflate"]
+    return section
+
+
+def _backend_name(name: Any, path: KeyPath, fail: ErrorAt, *, verified: bool) -> None:
+    """``name`` must be a registered backend (and a verified one when ``verified``)."""
+    backends = _registry.backends()
+    names = backends.names()
+    if name not in backends:
+        raise fail(path, f"unknown backend {name!r}",
+                   f"{_did_you_mean(str(name), names)}use one of: {', '.join(names)}")
+    if verified and not getattr(backends.get(name), "verified", False):
+        proven = [n for n in names if getattr(backends.get(n), "verified", False)]
+        raise fail(path, f"backend {name!r} samples, it cannot certify a box",
+                   f"use one of: {', '.join(proven)}")
+
+
+def resolve_inflate(
+    raw: Mapping[str, Any], joints: Sequence[str], groups: Mapping[str, Sequence[str]],
+    n_free: int, fail: ErrorAt,
+) -> tuple[tuple[int, ...], tuple[str, ...]]:
+    """A schema-valid ``inflate:`` section -> (indices into X = [T, P], labels).
+
+    Checks what the schema cannot: joint and group names against the planned joints, each
+    index against the ``n_free`` free coefficients, a parameter listed twice, the length of
+    explicit weights, and the backend against the registry. Paths start at ``inflate``.
+    """
+    base: KeyPath = ("inflate", "parameters")
+    indices: list[int] = []
+    labels: list[str] = []
+    first: dict[int, int] = {}
+
+    def add(i: int, label: str, k: int) -> None:
+        if i in first:
+            raise fail((*base, k), f"{label} is already listed in inflate.parameters"
+                       f"[{first[i]}]", "list each joint and index once")
+        first[i] = k
+        indices.append(i)
+        labels.append(label)
+
+    for k, item in enumerate(raw["parameters"]):
+        if item.get("duration"):
+            if len(item) > 1:
+                extra = next(key for key in item if key != "duration")
+                raise fail((*base, k, extra), "duration: true takes no other key",
+                           "write the duration as its own item: {duration: true}")
+            add(0, "T", k)
+            continue
+        for key in ("joints", "index"):
+            if key not in item:
+                raise fail((*base, k, key), f"missing required key {key!r}",
+                           "give joints and index, e.g. {joints: [legs], index: 2}, "
+                           "or {duration: true}")
+        names: list[str] = []
+        for j, name in enumerate(item["joints"]):
+            members = list(groups.get(name, (name,)))
+            for member in members:
+                if member not in joints:
+                    via = f" (in group {name!r})" if name in groups else ""
+                    raise fail((*base, k, "joints", j),
+                               f"{member!r}{via} is not a planned joint",
+                               f"{_did_you_mean(member, joints)}planned joints: "
+                               f"{_listing(joints)}")
+            names.extend(members)
+        index = item["index"]
+        listed = index if isinstance(index, list) else [index]
+        for j, i in enumerate(listed):
+            if i >= n_free:
+                where = (*base, k, "index", j) if isinstance(index, list) else (
+                    *base, k, "index")
+                raise fail(where, f"index {i} is past the {n_free} free coefficients of "
+                           "each joint", f"use 0 .. {n_free - 1} (basis.coefficients)")
+        for name in names:
+            for i in listed:
+                add(1 + list(joints).index(name) * n_free + i, f"{name}[{i}]", k)
+    weights = raw.get("weights")
+    if isinstance(weights, Mapping):
+        if "values" in weights and len(weights) > 1:
+            raise fail(("inflate", "weights"), "values and lower/upper are given together",
+                       "give values, or lower and upper")
+        if "values" not in weights and not {"lower", "upper"} <= set(weights):
+            missing = "upper" if "lower" in weights else "lower"
+            raise fail(("inflate", "weights", missing), f"missing required key {missing!r}",
+                       "give values, or lower and upper")
+        for key, values in weights.items():
+            if len(values) != len(indices):
+                raise fail(("inflate", "weights", key), f"has {len(values)} values for "
+                           f"{len(indices)} parameters", f"give one per parameter, in order: "
+                           f"{_listing(labels)}")
+    if "backend" in raw:
+        _backend_name(raw["backend"], ("inflate", "backend"), fail, verified=True)
+    return tuple(indices), tuple(labels)
+
+
 def load_task(
     path: str | os.PathLike[str],
     *,
@@ -966,6 +1067,10 @@ def load_task(
         built[section] = tuple(
             terms.build(kind, raw, (section, i)) for i, raw in enumerate(data.get(section, []))
         )
+    if "name" in data.get("backend", {}):
+        _backend_name(data["backend"]["name"], ("backend", "name"), ctx.fail, verified=False)
+    if "inflate" in data:
+        resolve_inflate(data["inflate"], joints, robot.groups, basis.coefficients, ctx.fail)
     for name in values:
         if name not in targets.used:
             warnings.warn(f"{ctx.origin(('targets', name))}: target {name!r} is never used",

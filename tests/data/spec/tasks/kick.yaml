@@ -21,4 +21,4 @@ inequalities:
   - {type: zmp}
 backend: {name: taylor, points: 50, intervals: 100, options: {order: 3}}
 solver: {max_iter: 1000, tol: 1e-8, print_level: 0, compile: auto, options: {mu_strategy: adaptive}}
-inflate: {ball.x: [-2 cm, 2 cm]}
+inflate: {parameters: [{joints: [legs], index: 2}], weights: distance}
