@@ -202,6 +202,14 @@ def inflate(
 
     from motionspec.inflate import inflate as run_inflate
     from motionspec.result import box_document, read_json, write_json
+        sip = cert["sip"]
+        for k, r in enumerate(sip["rounds"], 1):
+            _out.print(f"round {k}: {r['added']} instant(s) added ({r['grid_points']} grid "
+                       f"points), eps {r['eps']:.3g} of each span, worst excess ({r['by']}) "
+                       f"{r['family']} {r['worst_excess']:+.3g} {r['unit']}")
+        _out.print(f"price of safety ({sip['method']}): "
+                   f"{sip['price_of_safety_percent']:.3f} % (plain grid cost "
+                   f"{sip['grid_cost']:.6g}, certified cost {sip['cost']:.6g})")
     from motionspec.sip.problem import compile_task
 
     with _errors():

@@ -12,7 +12,7 @@ from motionspec import registry
 from motionspec.backends.base import Backend
 from motionspec.certify import certify
 from motionspec.errors import SolveError, SpecError
-from motionspec.evaluate import Margins, equality_residuals, margins
+from motionspec.evaluate import Margins, equality_residuals, margins, state_values
 from motionspec.sip import semi_infinite as sip
 from motionspec.sip.ipopt import SUCCESS, IpoptSolver, SolveStats
 from motionspec.sip.kernels import Kernels, build_kernels
@@ -233,17 +233,28 @@ def _backend_class(task: TaskSpec) -> type[Backend]:
 
 
 def _check(stats: SolveStats, task: TaskSpec, problem: Problem, x: np.ndarray) -> None:
-    """A SolveError unless IPOPT succeeded, naming the constraint family its last iterate
-    is furthest past (often the limit that cannot be met) and by how much."""
+    """A SolveError unless IPOPT succeeded. It names every constraint family the last
+    iterate breaks, worst first relative to the limits' spans (the limits that cannot be
+    met are among them), each by its worst excess in its unit."""
     if stats.status in SUCCESS:
         return
-    dense = margins(problem, x, np.linspace(0.0, 1.0, DENSE_SAMPLES))
-    worst = min(dense.worst, key=dense.worst.get, default=None)
-    hint = ""
-    if worst is not None and dense.worst[worst] < 0:
-        comp, s = dense.where[worst]
-        hint = (f"; its last iterate is furthest past the {worst} limits: "
-                f"{-dense.worst[worst]:.3g} {dense.units[worst]} ({comp} at s = {s:.3f})")
+    s = np.linspace(0.0, 1.0, DENSE_SAMPLES)
+    values = state_values(problem, x, s)
+    broken: dict[str, tuple[float, str]] = {}
+    for term in problem.inequalities:
+        v = values[term.label]
+        excess = np.where(term.active(s)[:, None],
+                          np.maximum(v - term.upper, term.lower - v), -np.inf)
+        bound = np.where(np.isfinite(term.lower), term.lower, term.upper)
+        span = np.where(np.isfinite(term.upper - term.lower), term.upper - term.lower,
+                        np.maximum(np.abs(bound), 1.0))
+        i, c = np.unravel_index(int(np.argmax(excess / span)), excess.shape)
+        rel = float(excess[i, c] / span[c])
+        if rel > 0 and rel > broken.get(term.family, (0.0, ""))[0]:
+            broken[term.family] = (rel, f"{term.family} limits by {excess[i, c]:.3g} {term.unit} "
+                                        f"({term.components[c]} at s = {s[i]:.3f})")
+    ranked = sorted(broken.values(), reverse=True)
+    hint = f"; its last iterate breaks the {', '.join(b for _, b in ranked)}" if ranked else ""
     raise SolveError(
         f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
         f"iterations{hint}; check that the equality targets are reachable within the "
