@@ -344,6 +344,62 @@ def fig_certificate(data: ShowData) -> Figure:
     return fig
 
 
+BINDING_SAMPLES = 4001  # instants for the binding-rows figure: finer than any plan's grid
+BINDING_NEAR = 0.01  # a row "binds" when it comes within this fraction of its span
+
+
+def _binding_rows(data: ShowData) -> list[tuple[str, np.ndarray, float, float]]:
+    """(label, value - nearest limit on BINDING_SAMPLES instants, limit, span) of the torque
+    and ZMP components that come within BINDING_NEAR of their span to a limit (else the
+    three closest), closest first, at most six."""
+    s = np.linspace(0.0, 1.0, BINDING_SAMPLES)
+    tau, _, zmp = data.motion.dynamics_at(s)
+    limits = data.doc["limits"]
+    rows = []
+    for j, joint in enumerate(data.motion.joints):
+        if joint in limits["torque"]:
+            rows.append((f"tau[{joint}] (N m)", tau[j], *limits["torque"][joint]))
+    for k, axis in enumerate(("x", "y")):
+        rows.append((f"zmp.{axis} (m)", zmp[k], *limits["zmp"][axis]))
+    out = []
+    for label, v, lo, hi in rows:
+        # The distance to the nearer limit, as value - limit (> 0: past it).
+        upper_side = np.max(v - hi) >= np.max(lo - v)
+        d = v - hi if upper_side else lo - v
+        out.append((float(np.max(d)) / (hi - lo), label, d, hi if upper_side else lo, hi - lo))
+    out.sort(key=lambda r: -r[0])
+    near = [r for r in out if r[0] > -BINDING_NEAR] or out[:3]
+    return [(label, d, limit, span) for _, label, d, limit, span in near[:6]]
+
+
+def fig_binding(data: ShowData) -> Figure:
+    """The binding torque and ZMP rows: value - limit over t on a dense grid, zoomed on the
+    limit, with the plan's grid instants marked (a grid plan meets its limits there only)."""
+    rows = _binding_rows(data)
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8, 1.9 * len(rows) + 0.8), sharex=True,
+                             squeeze=False)
+    t = np.linspace(0.0, 1.0, BINDING_SAMPLES) * data.motion.duration
+    grid = np.asarray(data.doc["backend"].get("samples") or [], dtype=float)
+    for ax, (label, d, limit, span) in zip(axes[:, 0], rows, strict=True):
+        ax.plot(t, d, color="C0", lw=1.2, label="value - limit")
+        ax.plot(grid * data.motion.duration, np.interp(grid, t / data.motion.duration, d),
+                "o", ms=3, color="C1", label="grid instants")
+        ax.axhline(0.0, color="C3", ls="--", lw=1)
+        top = max(float(d.max()), 0.0)
+        ax.set_ylim(-max(0.02 * span, 4 * top), max(2 * top, 0.002 * span))
+        ax.set_ylabel("value - limit", fontsize=8)
+        ax.set_title(f"{label}: limit {limit:+.4g}, largest value - limit {d.max():+.3g}",
+                     fontsize=9)
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    axes[-1, 0].set_xlabel("t (s)")
+    cert = data.doc.get("certificate") or {}
+    fig.suptitle("binding rows against their limits (> 0: violated); certified: "
+                 f"{data.doc.get('certified')} ({cert.get('backend', 'no certificate')})",
+                 fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def figures(data: ShowData) -> dict[str, Figure]:
     """Every figure the data supports, by file stem."""
     out = {"joints": fig_joints(data), "zmp": fig_zmp(data)}
@@ -354,6 +410,7 @@ def figures(data: ShowData) -> dict[str, Figure]:
     if data.reach is not None:
         out["reach"] = fig_reach(data)
     out["certificate"] = fig_certificate(data)
+    out["binding"] = fig_binding(data)
     data.figures = out
     return out
 
