@@ -106,12 +106,34 @@ UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m", "c
 CERT_UNITS = UNITS | {"zmp": "N m", "contact": "N"}
 
 
+def _validate_robot(path: Path) -> None:
+    """Check a robot file alone: schema, its URDF (with pinocchio), frames, groups, limits."""
+    from motionspec.robot.model import load_robot_model
+    from motionspec.spec import load_robot
+
+    spec = load_robot(path)
+    model = load_robot_model(spec)
+    feet = ", ".join(f"{name} ({foot.frame})" for name, foot in spec.feet.items())
+    _out.print(f"{path}: ok — robot {spec.name}, URDF {spec.urdf.name}, "
+               f"{len(model.joint_names)} joints, feet {feet}, {len(spec.groups)} groups, "
+               f"{len(spec.frames)} added frames")
+
+
 @app.command()
-def validate(task: Annotated[Path, typer.Argument(help="task YAML file")]) -> None:
-    """Check a task file: schema, units, names against the robot and its URDF."""
+def validate(task: Annotated[Path, typer.Argument(help="task (or robot) YAML file")]) -> None:
+    """Check a task file: schema, units, names against the robot and its URDF.
+
+    A robot file (recognised by its keys: urdf, feet, ...) is checked alone: its URDF, frames,
+    feet, groups, posture and limits.
+    """
     from motionspec.sip.problem import compile_task
     from motionspec.spec import load_task
+    from motionspec.spec.loader import is_robot_file
 
+    if is_robot_file(task):
+        with _errors():
+            _validate_robot(task)
+        return
     with _errors():
         spec = load_task(task)
         problem = compile_task(spec)

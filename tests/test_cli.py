@@ -356,8 +356,11 @@ def test_export_csv(kick_plan, tmp_path) -> None:
     (0.3, 7.0),
 ])
 def test_export_rows_stay_within_the_duration(kick_plan, tmp_path, duration, rate) -> None:
+    decision = kick_plan.doc["decision"]
+    # x[0] is the duration too: a file where they differ is refused as inconsistent.
     doc = dict(kick_plan.doc, robot=dict(kick_plan.doc["robot"], urdf=str(URDF)),
-               trajectory=dict(kick_plan.doc["trajectory"], duration=duration))
+               trajectory=dict(kick_plan.doc["trajectory"], duration=duration),
+               decision=dict(decision, x=[duration, *decision["x"][1:]]))
     result = tmp_path / "plan.json"
     write_json(doc, result)
     out = tmp_path / "traj.csv"
@@ -402,7 +405,7 @@ TAMPERED: dict[str, tuple[Callable[[dict[str, Any], Path], None], str]] = {
                               "robot.support_frame"),
     "decreasing knots": (lambda d, _: d["trajectory"]["knots"].reverse(), "trajectory.knots"),
     "ragged control points": (lambda d, _: d["trajectory"]["control_points"][3].pop(),
-                              "trajectory.control_points"),
+                              "trajectory.control_points[3]"),
     "joint listed twice": (lambda d, _: d["trajectory"]["joints"].__setitem__(
         1, d["trajectory"]["joints"][0]), "trajectory.joints"),
     "unknown joint": (lambda d, _: d["trajectory"]["joints"].__setitem__(0, "NOPE"),

@@ -183,3 +183,45 @@ def test_every_section_and_class_is_generated() -> None:
     assert {"inflate", "backend", "solver", "equalities", "inequalities", "cost",
             "basis", "duration", "targets", "joints", "support", "robot"} <= sections
     assert len(TASKS) >= 4 and len(CASES) >= len(TASKS) * 10 * len(MUTATIONS)
+
+
+# ------------------------------------------------------------------ robot-file fuzz classes
+
+
+def _robot_sections(robot: Path) -> list[str]:
+    data, _ = load_yaml_file(robot, "robot file")
+    return list(data)
+
+
+ROBOT_CASES = [(robot, section, kind) for robot in ROBOTS for section in _robot_sections(robot)
+               for kind in MUTATIONS]
+
+
+def _absolute_urdf(data: dict, robot: Path) -> None:
+    if isinstance(data.get("urdf"), str):
+        data["urdf"] = str((robot.parent / data["urdf"]).resolve())
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=[r.stem for r in ROBOTS])
+def test_validate_recognises_a_robot_file(robot: Path) -> None:
+    run = invoke("validate", str(robot))
+    assert run.exit_code == 0, run.stderr
+    assert run.stdout.startswith(f"{robot}: ok — robot "), run.stdout
+
+
+@pytest.mark.parametrize(("robot", "section", "kind"), ROBOT_CASES,
+                         ids=[f"{r.stem}-{s}-{k}" for r, s, k in ROBOT_CASES])
+def test_robot_fuzz_is_refused_in_one_line(robot: Path, section: str, kind: str,
+                                           tmp_path: Path) -> None:
+    data, _ = load_yaml_file(robot, "robot file")
+    if section != "urdf":
+        _absolute_urdf(data, robot)
+    path = MUTATIONS[kind](data, section)
+    bad = tmp_path / "robot.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    before = listing(tmp_path)
+    run = invoke("validate", str(bad))
+    # Names checked against the URDF by pinocchio carry the field but not the line.
+    text = refused(run, bad, _field(path[:1]))
+    assert listing(tmp_path) == before
+    assert _field(path[:2]) in text or _field(path[:1]) in text

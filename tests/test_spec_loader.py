@@ -6,6 +6,7 @@ import hashlib
 import importlib.util
 import json
 import math
+import re
 import shutil
 import warnings
 from pathlib import Path
@@ -401,7 +402,10 @@ def test_bad_urdf(tmp_path: Path, urdf: str, problem: str, line: int | None) -> 
         load_robot(tmp_path / "mini.yaml")
     message = str(info.value)
     assert problem in message and "\n" not in message
-    assert message.startswith(str(tmp_path / "mini.urdf") + (f":{line}:" if line else ":"))
+    # The robot file's field is named first, then the URDF (with its line when known).
+    urdf_at = str(tmp_path / "mini.urdf") + (f":{line}" if line else "")
+    assert re.match(rf"{re.escape(str(tmp_path / 'mini.yaml'))}:\d+: urdf: URDF "
+                    rf"{re.escape(urdf_at)}: ", message), message
 
 
 # --------------------------------------------------------------------------- YAML and schemas

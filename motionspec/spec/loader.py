@@ -68,8 +68,8 @@ from motionspec.spec.yaml_io import (
     read_regular_file,
 )
 
-__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "ErrorAt", "inflate_schema", "load_robot",
-           "load_task", "rephrase_schema_error", "resolve_inflate"]
+__all__ = ["DERIVATIVES", "MOVABLE_JOINT_TYPES", "ErrorAt", "inflate_schema", "is_robot_file",
+           "load_robot", "load_task", "rephrase_schema_error", "resolve_inflate"]
 
 #: Derivative names accepted in ``basis.start`` / ``basis.end`` and their orders.
 DERIVATIVES: dict[str, int] = {"velocity": 1, "acceleration": 2, "jerk": 3, "snap": 4}
@@ -453,23 +453,33 @@ class _Urdf:
         return self.links + self.added
 
 
-def _read_urdf(shown: str) -> _Urdf:
-    """Joint and link names of the URDF at ``shown`` (a usable path, as shown in messages)."""
-    data = read_regular_file(shown, what="URDF", max_bytes=_URDF_MAX_BYTES)
-    where = Origin(shown)
+def _read_urdf(shown: str, ctx: _Ctx) -> _Urdf:
+    """Joint and link names of the URDF at ``shown`` (a usable path, as shown in messages).
+
+    Every problem is the robot file's, at its ``urdf`` field, and quotes the URDF's path
+    (and line, for malformed XML): the fix may be in either file.
+    """
+
+    def bad(problem: str, fix: str, line: int | None = None) -> SpecError:
+        at = f"{shown}:{line}" if line is not None else shown
+        return ctx.fail(("urdf",), f"URDF {at}: {problem}", fix)
+
+    try:
+        data = read_regular_file(shown, what="URDF", max_bytes=_URDF_MAX_BYTES)
+    except SpecError as exc:  # its problem already says "URDF ..."
+        raise ctx.fail(("urdf",), f"{exc.problem}: {shown}",
+                       "give the path of a URDF file, relative to the robot file") from None
     # expat expands internal entities (an entity bomb); no URDF needs a DTD.
     if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
-        raise RobotError(where, "URDF declares a DTD or entities", "remove the <!DOCTYPE> block")
+        raise bad("declares a DTD or entities", "remove the <!DOCTYPE> block")
     try:
         root = ET.fromstring(data)
     except ET.ParseError as exc:
         line, column = exc.position
-        raise RobotError(
-            Origin(shown, line), f"URDF is not well-formed XML ({exc.msg})",
-            f"fix the XML near column {column + 1}",
-        ) from None
+        raise bad(f"is not well-formed XML ({exc.msg})",
+                  f"fix the XML near column {column + 1}", line) from None
     if root.tag != "robot":
-        raise RobotError(where, f"URDF root element is <{root.tag}>", "use <robot>")
+        raise bad(f"root element is <{root.tag}>", "use <robot>")
     joints: dict[str, str] = {}
     links: list[str] = []
     for element in root:
@@ -477,14 +487,14 @@ def _read_urdf(shown: str) -> _Urdf:
         if element.tag not in ("joint", "link"):
             continue
         if not name:
-            raise RobotError(where, f"a URDF <{element.tag}> has no name", "name it")
+            raise bad(f"a <{element.tag}> has no name", "name it")
         if element.tag == "joint":
             if name in joints:
-                raise RobotError(where, f"URDF joint {name!r} is defined twice", "rename one")
+                raise bad(f"joint {name!r} is defined twice", "rename one")
             joints[name] = element.get("type", "")
         else:
             if name in links:
-                raise RobotError(where, f"URDF link {name!r} is defined twice", "rename one")
+                raise bad(f"link {name!r} is defined twice", "rename one")
             links.append(name)
     return _Urdf(joints, tuple(links))
 
@@ -630,7 +640,7 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
     _validate(data, schema, ctx, schema_name="robot")
 
     urdf_file, urdf_shown, package = _urdf_location(data["urdf"], shown, ctx)
-    urdf = _read_urdf(urdf_shown)
+    urdf = _read_urdf(urdf_shown, ctx)
     frames = _frames(data.get("frames") or [], urdf, ctx)
     urdf = _Urdf(urdf.joints, urdf.links, tuple(f.name for f in frames))
     known = set(urdf.frames)
@@ -697,6 +707,23 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
         urdf_package=package,
     )
     return spec, urdf
+
+
+#: Keys only a robot file has (schemas/robot.schema.json); a task file names its robot.
+_ROBOT_ONLY = frozenset({"urdf", "feet", "groups", "posture", "frames"})
+_TASK_ONLY = frozenset({"robot", "support", "joints", "duration"})
+
+
+def is_robot_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` reads as a robot file rather than a task file: a mapping with a
+    robot file's keys (``urdf``, ``feet``, ...) and none of a task's. Anything else,
+    unreadable files included, is left to :func:`load_task` to report."""
+    try:
+        data, _ = load_yaml_file(path, "file")
+    except SpecError:
+        return False
+    return isinstance(data, dict) and bool(_ROBOT_ONLY & set(data)) and not (
+        _TASK_ONLY & set(data))
 
 
 def load_robot(path: str | os.PathLike[str]) -> RobotSpec:

@@ -14,6 +14,7 @@ a one-line message that names their own file and field.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import importlib.metadata as metadata
 from dataclasses import dataclass
@@ -86,13 +87,9 @@ class PackagedFile:
                 "give more of the path",
             )
         if not found:
-            suffix = PurePosixPath(self.path).suffix
-            same_kind = sorted(str(f) for f in recorded if suffix and f.suffix == suffix)
-            hint = f"; its {suffix} files: {', '.join(same_kind[:_LISTED])}" if same_kind else ""
-            more = f", ... ({len(same_kind)} in all)" if len(same_kind) > _LISTED else ""
             raise PackagedFileError(
                 f"{self.distribution} {dist.version} has no file {self.path!r}",
-                f"fix the path{hint}{more}",
+                f"fix the path{_closest(self.path, recorded)}",
             )
         path = Path(dist.locate_file(found[0])).resolve()
         if not path.is_file():
@@ -102,6 +99,24 @@ class PackagedFile:
                 f"reinstall it: pip install --force-reinstall '{self.distribution}'",
             )
         return path
+
+
+def _closest(path: str, recorded: list[PurePosixPath]) -> str:
+    """``"; closest: a, b"``: the recorded files most like ``path`` ("" if none is), each
+    written as a robot file would (as many trailing parts as ``path`` has).
+
+    Only files of the same suffix are compared when there are any.
+    """
+    want = PurePosixPath(path)
+    suffix = want.suffix
+    pool = [f for f in recorded if suffix and f.suffix == suffix] or list(recorded)
+    depth = len(want.parts)
+    tails = sorted({"/".join(f.parts[-depth:]) for f in pool})
+    close = difflib.get_close_matches(want.as_posix(), tails, n=_LISTED, cutoff=0.4)
+    if not close:
+        return ""
+    return f"; closest: {', '.join(close)} (of {len(pool)} {suffix or ''} files)".replace(
+        "  ", " ")
 
 
 def sha256_of(path: Path) -> str:
