@@ -89,6 +89,22 @@ def _output_path(path: Path, flag: str = "-o") -> Path:
     return path
 
 
+def _output_folder(path: Path, flag: str = "-o") -> Path:
+    """Refuse a folder that cannot be written into (or made), before any work is done."""
+    if path.exists() and not path.is_dir():
+        raise SpecError(str(path), f"{flag} names a file", "give a folder")
+    folder = path
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # missing folders are created when the files are written
+    if not folder.is_dir():
+        raise SpecError(str(path), f"{flag}: {folder} is not a directory",
+                        "give a path inside a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SpecError(str(path), f"{flag}: the folder {folder} is not writable",
+                        "give a writable folder")
+    return path
+
+
 def _margin_table(title: str, margins: dict[str, Any]) -> Table:
     table = Table(title=title, title_justify="left")
     for col in ("family", "worst margin", "where", "s", "violations"):
@@ -579,8 +595,8 @@ def show(
     with _errors():
         if output is None and html is None:
             raise SpecError("show", "nothing to write", "give -o DIR and/or --html FILE")
-        if output is not None and output.exists() and not output.is_dir():
-            raise SpecError(str(output), "-o names a file", "give a folder for the figures")
+        if output is not None:
+            _output_folder(output)
         if html is not None:
             _output_path(html, "--html")
         written = run_show(result, output, html, reach)

@@ -18,10 +18,12 @@ are written atomically (temporary file in the same folder, then rename).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import tempfile
+from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -238,32 +240,61 @@ def _new_file_mode() -> int:
     return 0o666 & ~umask
 
 
-def atomic_write_text(path: str | Path, text: str, what: str = "file") -> None:
-    """Write ``text`` to ``path`` atomically: a temporary file in the same folder, renamed.
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and those of its ancestors that do not exist yet, outermost first."""
+    missing: list[Path] = []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing[::-1]
 
-    Readers never see half a file; on failure nothing is left behind (an existing file is
-    kept as it was). The file gets the usual permissions of a new file. A failure of the
-    file system (no such folder, not writable, disk full) is a :class:`SpecError`.
+
+def atomic_write_files(files: Mapping[Path, bytes], what: str = "file") -> None:
+    """Write every file of ``files`` or none: each goes to a temporary file in its folder,
+    and only once all are on disk are they renamed over their targets.
+
+    Readers never see half a file, and a failure (folder not writable, disk full, a target
+    that is a folder) leaves nothing behind: no temporary file, no new folder, existing
+    files as they were. Files get the usual permissions of a new file. A failure of the
+    file system is a :class:`SpecError` naming the file.
     """
-    path = Path(path)
-    tmp: str | None = None
+    staged: list[tuple[str, Path]] = []
+    made: list[Path] = []
+    current = Path()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            if hasattr(os, "fchmod"):
-                os.fchmod(fh.fileno(), _new_file_mode())
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        tmp = None
+        for current in files:
+            if current.exists() and not current.is_file():
+                raise SpecError(str(current), f"cannot write the {what}: it exists and is not "
+                                "a regular file", "remove it or write elsewhere")
+        for current, data in files.items():
+            missing = _missing_folders(current.parent)
+            current.parent.mkdir(parents=True, exist_ok=True)
+            made += missing
+            fd, tmp = tempfile.mkstemp(prefix=f".{current.name}.", dir=current.parent)
+            staged.append((tmp, current))
+            with os.fdopen(fd, "wb") as fh:
+                if hasattr(os, "fchmod"):
+                    os.fchmod(fh.fileno(), _new_file_mode())
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        for tmp, target in staged:
+            os.replace(tmp, target)
+        staged, made = [], []
     except OSError as exc:
-        raise SpecError(str(path), f"cannot write the {what}: {exc.strerror or exc}",
+        raise SpecError(str(current), f"cannot write the {what}: {exc.strerror or exc}",
                         "check that the folder exists and is writable") from None
     finally:
-        if tmp is not None:
+        for tmp, _ in staged:
             Path(tmp).unlink(missing_ok=True)
+        for folder in reversed(made):
+            with contextlib.suppress(OSError):  # only empty folders go; others stay
+                folder.rmdir()
+
+
+def atomic_write_text(path: str | Path, text: str, what: str = "file") -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically; see :func:`atomic_write_files`."""
+    atomic_write_files({Path(path): text.encode("utf-8")}, what)
 
 
 def write_json(doc: dict[str, Any], path: Path) -> None:
@@ -302,18 +333,23 @@ def _constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number JSON allows")
 
 
+def load_json_file(path: str | Path, what: str, fix: str) -> Any:
+    """A JSON file parsed strictly: a regular file of at most 64 MiB, UTF-8, no duplicate
+    keys, no NaN or infinity, no number out of the float range. A SpecError otherwise."""
+    raw = read_regular_file(path, what=what, max_bytes=64 << 20)
+    try:
+        return json.loads(decode_utf8(raw, str(path), what), object_pairs_hook=_no_duplicates,
+                          parse_float=_finite_float, parse_int=_finite_int,
+                          parse_constant=_constant)
+    except (ValueError, RecursionError) as exc:
+        raise SpecError(str(path), f"not a valid {what}: {exc}", fix) from None
+
+
 def read_json(path: str | Path) -> dict[str, Any]:
     """Read and validate a result file (type and size checked before opening): the schema,
     then the cross-field checks of :func:`motionspec.result_checks.check_document`, so a
     caller may index and allocate from any field the schema describes."""
-    raw = read_regular_file(path, what="result file", max_bytes=64 << 20)
-    try:
-        data = json.loads(decode_utf8(raw, str(path), "result file"),
-                          object_pairs_hook=_no_duplicates, parse_float=_finite_float,
-                          parse_int=_finite_int, parse_constant=_constant)
-    except (ValueError, RecursionError) as exc:
-        raise SpecError(str(path), f"not a valid result file: {exc}",
-                        "pass a JSON file written by motionspec") from None
+    data = load_json_file(path, "result file", "pass a JSON file written by motionspec")
     if not isinstance(data, dict):
         raise SpecError(str(path), "a result file holds a JSON object", "pass a result file")
     validate_document(data, str(path))

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from motionspec.show.figures import close, figures, load, write_figures
-from motionspec.show.report import write_report
+from motionspec.show.figures import close, figure_files, figures, load
+from motionspec.show.report import report_html
 
 __all__ = ["show"]
 
@@ -17,16 +17,22 @@ __all__ = ["show"]
 def show(result: str | Path, folder: str | Path | None = None, html: str | Path | None = None,
          reach: str | Path | None = None) -> list[Path]:
     """Write the figures of ``result`` into ``folder`` (PNG and SVG) and/or the report
-    ``html``; returns the files written."""
+    ``html``; returns the files written.
+
+    Everything is rendered before anything is written, then written all or none
+    (:func:`motionspec.result.atomic_write_files`): a failure leaves no partial figure set.
+    """
+    from motionspec.result import atomic_write_files
+
     data = load(result, reach)
     figs = figures(data)
     try:
-        written: list[Path] = []
+        files: dict[Path, bytes] = {}
         if folder is not None:
-            written += write_figures(figs, Path(folder))
+            files |= figure_files(figs, Path(folder))
         if html is not None:
-            write_report(data, Path(html))
-            written.append(Path(html))
-        return written
+            files[Path(html)] = report_html(data).encode("utf-8")
+        atomic_write_files(files, "figures and report")
+        return list(files)
     finally:
         close(figs)

@@ -22,8 +22,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from motionspec.errors import SpecError
 from motionspec.motion import Motion
+from motionspec.show.checks import check_reach, check_result
 
 SAMPLES = 300  # instants per motion for the curves
 BOX_MOTIONS = 200  # random motions of a box for its envelope (plus its corners)
@@ -119,6 +119,7 @@ def load(path: str | Path, reach: str | Path | None = None,
     """Rebuild the motion of a result file and sample what the figures need."""
     path = Path(path)
     motion = Motion.from_file(path)
+    check_result(motion.doc, path)
     frame = moving_frame(motion.doc)
     if frame is not None and frame not in motion.dynamics.tree.frames:
         frame = None
@@ -132,22 +133,10 @@ def load(path: str | Path, reach: str | Path | None = None,
 
 def read_reach(path: str | Path) -> dict[str, Any]:
     """A reach.json document (``motionspec reach``), checked enough to be plotted."""
-    import json
+    from motionspec.result import load_json_file
 
-    from motionspec.spec.yaml_io import decode_utf8, read_regular_file
-
-    raw = read_regular_file(path, what="reach file", max_bytes=64 << 20)
-    try:
-        doc = json.loads(decode_utf8(raw, str(path), "reach file"))
-    except ValueError as exc:
-        raise SpecError(str(path), f"not a valid reach file: {exc}",
-                        "pass a file written by motionspec reach") from None
-    if not isinstance(doc, dict) or doc.get("format") != "motionspec.reach/1":
-        raise SpecError(str(path), "format is not motionspec.reach/1",
-                        "pass a file written by motionspec reach")
-    if len(doc.get("outputs", [])) < 2:
-        raise SpecError(str(path), "outputs: the map needs two outputs",
-                        "run motionspec reach with --outputs X,Y")
+    doc = load_json_file(path, "reach file", "pass a file written by motionspec reach")
+    check_reach(doc, Path(path))
     return doc
 
 
@@ -422,23 +411,15 @@ def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
-def write_figures(figs: dict[str, Figure], folder: Path) -> list[Path]:
-    """Each figure as ``folder/NAME.png`` and ``folder/NAME.svg``; the paths written."""
-    from motionspec.result import atomic_write_text
-
-    folder.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
+def figure_files(figs: dict[str, Figure], folder: Path) -> dict[Path, bytes]:
+    """Each figure rendered as ``folder/NAME.png`` and ``folder/NAME.svg`` (nothing written)."""
+    files: dict[Path, bytes] = {}
     for name, fig in figs.items():
-        png = folder / f"{name}.png"
-        tmp = folder / f".{name}.png.tmp"
-        tmp.write_bytes(png_bytes(fig))
-        tmp.replace(png)
-        buf = io.StringIO()
+        files[folder / f"{name}.png"] = png_bytes(fig)
+        buf = io.BytesIO()
         fig.savefig(buf, format="svg")
-        svg = folder / f"{name}.svg"
-        atomic_write_text(svg, buf.getvalue(), "SVG file")
-        written += [png, svg]
-    return written
+        files[folder / f"{name}.svg"] = buf.getvalue()
+    return files
 
 
 def close(figs: dict[str, Figure]) -> None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -245,10 +244,3 @@ frame <span id="frame">0</span> / {FRAMES - 1}, t = <span id="time">0</span> s
 {''.join(imgs)}
 </body></html>
 """
-
-
-def write_report(data: ShowData, path: Path) -> None:
-    """Write the report atomically."""
-    from motionspec.result import atomic_write_text
-
-    atomic_write_text(path, report_html(data), "HTML report")
