@@ -125,7 +125,8 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
             f"{task.file}: {last['family']} limits not certified within "
             f"{len(record['rounds'])} round(s) of {record['method']} "
             f"({sum(r['seconds'] for r in record['rounds']):.1f} s): "
-            f"worst excess {last['worst_excess']:+.3g} {last['unit']} ({last['component']}); "
+            f"worst excess {last['worst_excess']:+.3g} {last['unit']} ({last['component']}, "
+            f"by {last['by']}); "
             "the limits may not be reachable: loosen them, or raise solver.sip_rounds / "
             "solver.sip_seconds", result)
     return result
@@ -157,7 +158,7 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
         last = len(rounds) + 1 >= settings.sip_rounds or t0 >= deadline
         eps = sip.span_eps(problem, fraction, x)
         brackets, sampled, comp = sip.sampled_brackets(problem, x, eps, DENSE_SAMPLES)
-        if sampled > 0 and settings.sip != "tighten" and not last:
+        if sampled > 0 and settings.sip != "tighten":
             # A dense sample is past a limit: no certificate can succeed, and enclosing the
             # violations down to the bisection depth is the slowest part of a failed one.
             family, component, unit = sip.component_of(problem, comp)
@@ -189,7 +190,10 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
         round_start = time.perf_counter()
         x, cost, stats, fraction = _resolve(problem, kernels, grid, x, fraction, say, times)
         solved_eps = fraction
-    certificate = cert.as_dict() | {"rounds": len(rounds), "sip": {
+    # A last round refuted by a sample has no certificate, only the record of the rounds.
+    checked = cert.as_dict() if cert is not None else {"certified": False,
+                                                       "backend": backend.name}
+    certificate = checked | {"rounds": len(rounds), "sip": {
         "method": settings.sip,
         "rounds": [r.as_dict() for r in rounds],
         "grid_cost": grid_cost,
