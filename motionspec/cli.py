@@ -180,12 +180,17 @@ def plan(
     With a verified backend (interval, taylor) the grid solution is certified over the whole
     time range and re-solved where needed; the result says certified: true|false.
     """
+    from motionspec import registry
     from motionspec.plan import plan as run_plan
     from motionspec.result import plan_document, write_json
     from motionspec.spec import load_task
 
     with _errors():
         out = _output_path(output)
+        if backend is not None and backend not in registry.backends():
+            names = registry.backends().names()
+            raise SpecError("--backend", f"unknown backend {backend!r}",
+                            f"use one of: {', '.join(names)}")
         spec = load_task(task)
         if certify or backend:
             spec = replace(spec, backend=replace(spec.backend, name=backend or "taylor"))
