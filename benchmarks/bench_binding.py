@@ -95,13 +95,16 @@ def _binding_rows(path: Path, methods: list[str], repeats: int) -> list[dict]:
 
 
 def _other_rows(skip: set[str], repeats: int) -> list[dict]:
-    import importlib.util
+    from importlib import metadata
 
+    try:
+        metadata.distribution("example-robot-data")  # the G1's URDF
+        g1 = True
+    except metadata.PackageNotFoundError:
+        g1 = False
     rows = []
     for path in sorted((ROOT / "tasks").glob("*.yaml")):
-        if path.stem in skip:
-            continue
-        if path.stem.startswith("g1") and importlib.util.find_spec("example_robot_data") is None:
+        if path.stem in skip or (path.stem.startswith("g1") and not g1):
             continue
         wall, res, error = _timed(_spec(path), repeats)
         rows.append({"task": path.stem, "wall_s": wall, "error": error,

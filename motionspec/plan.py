@@ -157,7 +157,9 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
         t0 = time.perf_counter()
         last = len(rounds) + 1 >= settings.sip_rounds or t0 >= deadline
         eps = sip.span_eps(problem, fraction, x)
-        brackets, sampled, comp = sip.sampled_brackets(problem, x, eps, DENSE_SAMPLES)
+        # Peaks past the real limit, and for restricted rows past the restricted one.
+        brackets, sampled, comp = sip.sampled_brackets(
+            problem, x, np.where(restricted, eps, 0.0), DENSE_SAMPLES)
         if sampled > 0 and settings.sip != "tighten":
             # A dense sample is past a limit: no certificate can succeed, and enclosing the
             # violations down to the bisection depth is the slowest part of a failed one.
@@ -187,6 +189,8 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
             eps = np.where(restricted, eps, 0.0)
             grid.restrict(eps)
             added = sip.exchange(problem, x, brackets, grid, eps)
+        if not added:
+            break  # the same NLP again would give the same plan: the budget cannot help
         round_start = time.perf_counter()
         x, cost, stats, fraction = _resolve(problem, kernels, grid, x, fraction, say, times)
         solved_eps = fraction

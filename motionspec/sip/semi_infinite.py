@@ -162,8 +162,9 @@ def local_maximiser(problem: Problem, x: np.ndarray, comp: int, a: float,
 def sampled_brackets(problem: Problem, x: np.ndarray, eps: np.ndarray, samples: int
                      ) -> tuple[list[Bracket], float, int]:
     """Every local maximum of every component's violation, on ``samples`` evenly spaced
-    instants, that is past its restricted bound (``h > -eps``), as a bracket of its two
-    neighbouring samples; and the largest sampled violation and its component."""
+    instants, that is past its restricted bound (``h > -eps``; ``eps = 0``: past the real
+    limit), as a bracket of its two neighbouring samples; and the largest sampled
+    violation and its component."""
     s = np.linspace(0.0, 1.0, samples)
     h = violation(problem, x, s)
     out: list[Bracket] = []
