@@ -21,6 +21,102 @@ from motionspec.backends.spans import local_time, partition, span_of
 
 MAX_CLASSIFIED = 256
 GAMMA = 2.0**-52  # a bit more than the unit roundoff; used in error bounds of dot products
+# Codes of a partition tree in preorder: a leaf, a halving of the time interval, or a
+# halving of the box along X entry ``code - BOX_SPLIT``.
+LEAF, TIME_SPLIT, BOX_SPLIT = 0, 1, 2
+MAX_NODES = 4_000_000  # a replayed tree larger than this is refused, not enclosed
+REPLAY_CHUNK = 8192  # pieces enclosed per backend call when a tree is replayed
+
+
+@dataclass(frozen=True)
+class Partition:
+    """How a certificate cut (time interval) x (box of X) into pieces, replayable exactly.
+
+    The roots are ``partition(problem, intervals)``; ``codes`` walks each root's bisection
+    tree in preorder (:data:`LEAF`, :data:`TIME_SPLIT`, ``BOX_SPLIT + i``), every split at
+    the midpoint computed as :func:`certify` computes it. Replaying the codes therefore
+    rebuilds the very pieces that were proven, and they cover the whole box x [0, 1] by
+    construction, whatever a file says. ``bounds`` is each leaf's largest upper bound
+    (value - limit), in preorder: what was found, for information; a replay recomputes it.
+    """
+
+    intervals: int
+    codes: tuple[int, ...]
+    bounds: tuple[float, ...]
+
+    @staticmethod
+    def from_splits(intervals: int, roots: int, splits: dict[int, tuple[int, int, int]],
+                    leaf_bound: dict[int, float]) -> Partition:
+        codes: list[int] = []
+        bounds: list[float] = []
+        for root in range(roots):
+            stack = [root]
+            while stack:
+                node = stack.pop()
+                if node in splits:
+                    code, left, right = splits[node]
+                    codes.append(code)
+                    stack += [right, left]  # left first out: preorder
+                else:
+                    codes.append(LEAF)
+                    bounds.append(leaf_bound[node])
+        return Partition(intervals, tuple(codes), tuple(bounds))
+
+    def as_dict(self) -> dict:
+        return {"intervals": self.intervals, "codes": list(self.codes),
+                "leaf_bounds": [float(b) for b in self.bounds],
+                "encoding": "preorder per root of partition(intervals): 0 leaf, 1 halve "
+                            "the time interval, 2 + i halve the box along X[i]"}
+
+    @staticmethod
+    def from_dict(doc: dict) -> Partition:
+        """Raises ValueError on a malformed tree (types, sizes)."""
+        intervals, codes = doc.get("intervals"), doc.get("codes")
+        if not isinstance(intervals, int) or not 1 <= intervals <= 100_000:
+            raise ValueError("intervals must be an integer in 1 .. 100000")
+        if not isinstance(codes, list) or not 1 <= len(codes) <= MAX_NODES or not all(
+                isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in codes):
+            raise ValueError(f"codes must be 1 .. {MAX_NODES} integers >= 0")
+        bounds = doc.get("leaf_bounds", [])
+        if not isinstance(bounds, list):
+            raise ValueError("leaf_bounds must be a list")
+        return Partition(intervals, tuple(codes), tuple(float(b) for b in bounds))
+
+    def pieces(self, roots: np.ndarray, x_lo: np.ndarray,
+               x_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The leaves: (time intervals, box lower, box upper); ValueError if the codes do
+        not describe exactly one tree per root or split an entry X does not have."""
+        n_x = len(x_lo)
+        ivs, los, his = [], [], []
+        pos = 0
+        codes = self.codes
+        for a, b in roots:
+            stack = [(float(a), float(b), np.array(x_lo, dtype=float),
+                      np.array(x_hi, dtype=float))]
+            while stack:
+                if pos >= len(codes):
+                    raise ValueError("the codes end before every piece is described")
+                lo_t, hi_t, lo, hi = stack.pop()
+                code = codes[pos]
+                pos += 1
+                if code == LEAF:
+                    ivs.append((lo_t, hi_t))
+                    los.append(lo)
+                    his.append(hi)
+                elif code == TIME_SPLIT:
+                    mid = 0.5 * (lo_t + hi_t)
+                    stack += [(mid, hi_t, lo, hi), (lo_t, mid, lo, hi)]
+                elif code - BOX_SPLIT < n_x:
+                    i = code - BOX_SPLIT
+                    mid = 0.5 * (lo[i] + hi[i])
+                    left_hi, right_lo = hi.copy(), lo.copy()
+                    left_hi[i] = right_lo[i] = mid
+                    stack += [(lo_t, hi_t, right_lo, hi), (lo_t, hi_t, lo, left_hi)]
+                else:
+                    raise ValueError(f"code {code} splits X[{code - BOX_SPLIT}], past X")
+        if pos != len(codes):
+            raise ValueError(f"{len(codes) - pos} codes left after the last piece")
+        return np.array(ivs).reshape(-1, 2), np.array(los), np.array(his)
 
 
 @dataclass
@@ -45,6 +141,7 @@ class Certificate:
     overestimated: list[tuple[float, float, int, float]] = field(default_factory=list)
     enclosures: int = 0
     seconds: float = 0.0
+    tree: Partition | None = None
 
     def by_family(self) -> dict[str, float]:
         """Largest excess per constraint family (pointwise and linear)."""
@@ -134,6 +231,9 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     bhi = np.tile(np.asarray(x_hi, dtype=float), (k, 1))
     tdepth = np.zeros(k, dtype=int)
     depth = np.zeros(k, dtype=int)
+    ids = np.arange(k)  # node of the bisection tree each piece is; roots 0 .. k-1
+    splits: dict[int, tuple[int, int, int]] = {}  # node -> (code, left node, right node)
+    next_id = k
     done: list[tuple[np.ndarray, ...]] = []
     count = 0
     while len(ivs):
@@ -144,9 +244,9 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         out_of_budget = count >= max_pieces or (deadline is not None
                                                 and time.perf_counter() > deadline)
         final = good | (depth >= max_depth) | out_of_budget
-        done.append((ivs[final], blo[final], bhi[final], ex[final]))
+        done.append((ivs[final], blo[final], bhi[final], ex[final], ids[final]))
         bad = ~final
-        ivs, blo, bhi = ivs[bad], blo[bad], bhi[bad]
+        ivs, blo, bhi, ids = ivs[bad], blo[bad], bhi[bad], ids[bad]
         tdepth, depth = tdepth[bad], depth[bad] + 1
         if not len(ivs):
             break
@@ -162,10 +262,22 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         new_hi = [bhi[t_rows], bhi[t_rows]]
         new_td = [tdepth[t_rows] + 1] * 2
         new_d = [depth[t_rows]] * 2
+        n_t = int(t_rows.sum())
+        left = next_id + np.arange(n_t)
+        new_ids = [left, left + n_t]
+        next_id += 2 * n_t
+        for parent, a in zip(ids[t_rows].tolist(), left.tolist(), strict=True):
+            splits[parent] = (TIME_SPLIT, a, a + n_t)
         if by_box.any():
             rows = np.flatnonzero(by_box)
             col = _split_columns(problem, backend, ivs[rows], blo[rows], bhi[rows], ex[rows],
                                  split_box)
+            left = next_id + np.arange(len(rows))
+            new_ids += [left, left + len(rows)]
+            next_id += 2 * len(rows)
+            for parent, c, a in zip(ids[rows].tolist(), col.tolist(), left.tolist(),
+                                    strict=True):
+                splits[parent] = (BOX_SPLIT + c, a, a + len(rows))
             mid_x = 0.5 * (blo[rows, col] + bhi[rows, col])
             left_hi, right_lo = bhi[rows].copy(), blo[rows].copy()
             left_hi[np.arange(len(rows)), col] = mid_x
@@ -177,11 +289,15 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
             new_d += [depth[rows]] * 2
         ivs, blo, bhi = np.concatenate(new_iv), np.concatenate(new_lo), np.concatenate(new_hi)
         tdepth, depth = np.concatenate(new_td), np.concatenate(new_d)
+        ids = np.concatenate(new_ids)
 
     leaves = np.concatenate([d[0] for d in done])
     leaf_lo = np.concatenate([d[1] for d in done])
     leaf_hi = np.concatenate([d[2] for d in done])
     excess = np.concatenate([d[3] for d in done])
+    leaf_ids = np.concatenate([d[4] for d in done])
+    tree = Partition.from_splits(intervals, k, splits, dict(zip(
+        leaf_ids.tolist(), excess.max(axis=1, initial=-np.inf).tolist(), strict=True)))
     order = np.lexsort((leaves[:, 1], leaves[:, 0]))
     leaves, leaf_lo, leaf_hi, excess = leaves[order], leaf_lo[order], leaf_hi[order], excess[order]
 
@@ -190,7 +306,34 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     linear = linear_excess(problem, x_lo, x_hi)
     certified = bool((per_comp <= 0).all() and all(v <= 0 for v in linear.values()))
     return Certificate(certified, backend.name, comps, fams, leaves, per_comp, linear,
-                       violations, over, count, time.perf_counter() - start)
+                       violations, over, count, time.perf_counter() - start, tree)
+
+
+def replay(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
+           tree: Partition) -> Certificate:
+    """Re-prove a recorded certificate: enclose exactly the pieces of ``tree`` (no search).
+
+    Sound whatever the tree says: its pieces are rebuilt from the box and the problem's own
+    partition, so they cover box x [0, 1]; a piece the tree left too coarse just fails.
+    Raises ValueError when the tree is malformed for this problem and box.
+    """
+    start = time.perf_counter()
+    _, meta = problem.certificate_function
+    if not backend.verified:
+        raise ValueError(f"backend {backend.name!r} gives samples, not enclosures")
+    windows = np.array(meta.windows, dtype=float).reshape(-1, 2)
+    ivs, blo, bhi = tree.pieces(partition(problem, tree.intervals), x_lo, x_hi)
+    excess = np.full(len(meta.labels), -np.inf)
+    for a in range(0, len(ivs), REPLAY_CHUNK):
+        part = slice(a, a + REPLAY_CHUNK)
+        enc = backend.enclose(blo[part], bhi[part], ivs[part])
+        excess = np.maximum(excess, _excess(enc.upper, ivs[part], windows).max(axis=0))
+    linear = linear_excess(problem, x_lo, x_hi)
+    certified = bool((excess <= 0).all() and all(v <= 0 for v in linear.values()))
+    order = np.lexsort((ivs[:, 1], ivs[:, 0]))
+    return Certificate(certified, backend.name, meta.labels, meta.families, ivs[order],
+                       excess, linear, enclosures=len(ivs),
+                       seconds=time.perf_counter() - start, tree=tree)
 
 
 def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray:

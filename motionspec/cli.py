@@ -223,6 +223,14 @@ def plan(
         _out.print(f"certificate ({cert['backend']}, {cert['intervals']} intervals, "
                    f"{cert['rounds']} round(s), {cert['seconds']:.2f} s): largest upper bound "
                    f"of value - limit per family: {fams}")
+        sip = cert["sip"]
+        for k, r in enumerate(sip["rounds"], 1):
+            _out.print(f"round {k}: {r['added']} instant(s) added ({r['grid_points']} grid "
+                       f"points), eps {r['eps']:.3g} of each span, worst excess ({r['by']}) "
+                       f"{r['family']} {r['worst_excess']:+.3g} {r['unit']}")
+        _out.print(f"price of safety ({sip['method']}): "
+                   f"{sip['price_of_safety_percent']:.3f} % (plain grid cost "
+                   f"{sip['grid_cost']:.6g}, certified cost {sip['cost']:.6g})")
     _out.print(f"certified: {doc['certified']}; wrote {out}")
 
 
@@ -243,16 +251,9 @@ def inflate(
     """Find the largest certified box of safe motions around the plan (task's inflate:)."""
     import math
 
+    from motionspec.errors import NotCertifiedError, Origin
     from motionspec.inflate import inflate as run_inflate
     from motionspec.result import box_document, read_json, write_json
-        sip = cert["sip"]
-        for k, r in enumerate(sip["rounds"], 1):
-            _out.print(f"round {k}: {r['added']} instant(s) added ({r['grid_points']} grid "
-                       f"points), eps {r['eps']:.3g} of each span, worst excess ({r['by']}) "
-                       f"{r['family']} {r['worst_excess']:+.3g} {r['unit']}")
-        _out.print(f"price of safety ({sip['method']}): "
-                   f"{sip['price_of_safety_percent']:.3f} % (plain grid cost "
-                   f"{sip['grid_cost']:.6g}, certified cost {sip['cost']:.6g})")
     from motionspec.sip.problem import compile_task
 
     with _errors():
@@ -260,10 +261,19 @@ def inflate(
         doc = read_json(result)
         if doc["kind"] != "plan":
             raise SpecError(str(result), f"kind is {doc['kind']!r}", "inflate a plan result")
+        if doc["certified"] is not True:
+            raise NotCertifiedError(
+                Origin(str(result), None, "certified"), "the plan is not certified, so no box "
+                "around it can be", "plan with a verified backend (motionspec plan TASK "
+                "--backend taylor) or check the plan with motionspec verify")
         problem = compile_task(_task_of(doc, result))
         x_star = np.asarray(doc["decision"]["x"], dtype=float)
         with _progress(quiet) as say:
-            box = run_inflate(problem, x_star, progress=say)
+            try:
+                box = run_inflate(problem, x_star, progress=say)
+            except NotCertifiedError as exc:  # the motion is the plan file's: name it
+                raise NotCertifiedError(Origin(str(result), None, "decision.x"), exc.problem,
+                                        exc.fix) from None
         box_doc = box_document(doc, box, problem, out, result)
         write_json(box_doc, out)
     if quiet:
@@ -298,15 +308,18 @@ def verify(
         help="for a box: random motions of the box to sample densely (plus its corners)",
         min=0, max=100_000)] = 200,
 ) -> None:
-    """Re-compute the certificate from the result file alone, and sample the motion densely.
+    """Re-derive every inequality from the result's task, recompute the certificate (for a
+    box: replay its pieces), check the file's limits, and sample the motion densely.
 
-    Exit code 0 when certified, 1 when not, 2 on bad input.
+    Exit code 0 when certified, 1 when not (or when the file's limits are not the task's),
+    2 on bad input.
     """
     from motionspec.verify import verify as run_verify
 
     with _errors(), _progress(False) as say:
-        say(f"certifying {result} with the {backend} backend")
-        cert, dense = run_verify(result, backend, samples, intervals)
+        say(f"re-deriving {result}'s inequalities and certifying with the {backend} backend")
+        check = run_verify(result, backend, samples, intervals, motions=box_motions)
+    cert, dense = check.certificate, check.dense
     table = Table(title=f"{result}: {cert.backend} certificate over {len(cert.leaves)} "
                   f"intervals, {dense.samples} dense samples", title_justify="left")
     for col in ("family", "largest upper bound", "dense worst margin", "where (t s)",
@@ -319,10 +332,13 @@ def verify(
                       f"{dense.worst.get(family, float('nan')):+.4g} {UNITS.get(family, '')}",
                       f"{comp} ({t:.4f})", str(dense.violations.get(family, 0)))
     _out.print(table)
+    _out.print(f"re-checked terms: {', '.join(check.terms)}")
+    for line in check.limits[:5]:
+        _out.print(f"limits differ from the task: {line}")
     for s_, c, v, _ in cert.violations[:5]:
         _out.print(f"violation: {cert.components[c]} exceeds its limit by {v:.3g} at s = {s_:.5f}")
-    _out.print(f"certified: {str(cert.certified).lower()}")
-    if not cert.certified:
+    _out.print(f"certified: {str(check.certified).lower()}")
+    if not check.certified:
         raise typer.Exit(1)
 
 

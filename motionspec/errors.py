@@ -46,6 +46,11 @@ class RobotError(SpecError):
     """A robot file or URDF that cannot be turned into a model (unknown joint, frame, ...)."""
 
 
+class NotCertifiedError(SpecError):
+    """An input that is, or claims to be, safe but is not proven so by a re-check (exit 2):
+    an uncertified plan given to inflate, a box file whose certificate does not replay."""
+
+
 class SolveError(MotionspecError):
     """The optimiser did not find an acceptable solution (exit code 1)."""
 

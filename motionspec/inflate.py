@@ -31,8 +31,8 @@ import numpy as np
 
 from motionspec import registry
 from motionspec.backends.base import Backend
-from motionspec.certify import certify, linear_excess
-from motionspec.errors import Origin, SpecError
+from motionspec.certify import Certificate, Partition, certify, linear_excess
+from motionspec.errors import NotCertifiedError, Origin, SpecError
 from motionspec.evaluate import margins
 from motionspec.sip.problem import Problem
 from motionspec.spec.loader import inflate_schema, rephrase_schema_error, resolve_inflate
@@ -91,6 +91,7 @@ class BoxCheck:
     pieces: int
     min_margin: float | None  # smallest proven margin (-largest upper bound) if certified
     counterexample: dict | None = None
+    tree: Partition | None = None  # the certificate's pieces, to replay it (if certified)
 
 
 def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
@@ -122,7 +123,31 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
             "s": s, "component": cert.components[c], "excess": v, "x": x[moving].tolist()})
     if not cert.certified:
         return BoxCheck("undecided", cert.enclosures, None)
-    return BoxCheck("certified", cert.enclosures, -max(cert.by_family().values()))
+    return _certified(cert)
+
+
+def _certified(cert: Certificate) -> BoxCheck:
+    return BoxCheck("certified", cert.enclosures, -max(cert.by_family().values()),
+                    tree=cert.tree)
+
+
+def certify_optimum(problem: Problem, x_star: np.ndarray, backend: Backend,
+                    spec: InflateSpec) -> BoxCheck:
+    """The certificate of X* alone (the box at delta 0): a box grows only from a motion
+    proven safe here, whatever the plan file says of it."""
+    if not _in_duration(problem, x_star[0], x_star[0]):
+        raise NotCertifiedError(Origin(str(problem.task.file), None, "duration"),
+                                f"T* = {x_star[0]!r} s is outside the duration bounds",
+                                "re-run motionspec plan")
+    cert = certify(problem, x_star, x_star, backend, intervals=spec.intervals)
+    if not cert.certified:
+        family, worst = max(cert.by_family().items(), key=lambda kv: kv[1])
+        raise NotCertifiedError(
+            Origin(str(problem.task.file), None, "inflate"),
+            f"the plan's motion X* is not certified ({family} exceeds its limit bound by "
+            f"{worst:.3g})", "plan with a verified backend (backend: {name: taylor}) or "
+            "check the plan with motionspec verify")
+    return _certified(cert)
 
 
 def _sampled_counterexample(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray,
@@ -271,13 +296,19 @@ class FeasibleBox:
 
 def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = None,
             progress: Callable[[str], None] | None = None) -> FeasibleBox:
-    """Find the largest certified delta for the task's inflate section."""
+    """Find the largest certified delta for the task's inflate section.
+
+    X* itself is certified first (:class:`NotCertifiedError` if it is not): the box at
+    delta 0 is then the motion with its own certificate, never a bare claim.
+    """
     say = progress or (lambda _m: None)
     start = time.perf_counter()
     spec = spec or inflate_spec(problem)
     deadline = start + spec.seconds
     backend = registry.backends().get(spec.backend)(problem, problem.task.backend.options)
     idx = np.asarray(spec.indices)
+    say("certifying the plan's motion X*")
+    optimum = certify_optimum(problem, x_star, backend, spec)
     say("weights")
     if spec.weights == "distance":
         w_lo, w_hi = distance_weights(problem, x_star, idx)
@@ -316,7 +347,7 @@ def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = Non
 
     history: list[dict] = []
     counterexamples: list[dict] = []
-    best, best_check = 0.0, BoxCheck("certified", 0, None)
+    best, best_check = 0.0, optimum
     # Grow from a small box to bracket delta: large undecided boxes are the costly ones.
     limit = d_hi if d_hi is not None else np.inf
     d, d_hi = (limit / 64 if np.isfinite(limit) else 0.01), None

@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 
 from motionspec.errors import Origin, SpecError, UnreachableError
+from motionspec.recheck import Recheck, recheck_box
 from motionspec.sip.nlp import trajectory
 from motionspec.sip.problem import Problem
 
@@ -220,6 +221,9 @@ class Replanner:
         self.default_targets: dict[str, float] = dict(zip(defaults.names,
                                                           defaults.values.tolist(),
                                                           strict=True))
+        # Set by from_document once the box file's certificate has been replayed: only then
+        # may a re-planned motion be written as certified.
+        self.recheck: Recheck | None = None
         self._lock = threading.Lock()
         self._build()
         self._closest_solver: ca.Function | None = None
@@ -229,7 +233,8 @@ class Replanner:
     @classmethod
     def from_file(cls, path: str | Path, weights: np.ndarray | None = None,
                   equalities: Sequence[str] | None = None) -> Replanner:
-        """Read a box file, re-load and re-compile its task, build the NLP once.
+        """Read a box file, re-load and re-compile its task, replay the box's certificate
+        (:func:`motionspec.recheck.recheck_box`, cached), build the NLP once.
 
         ``equalities`` names the task equalities to keep (default: all of them).
         """
@@ -286,6 +291,10 @@ class Replanner:
         replanner = cls(problem, x_star, params, weights, source=path, doc=doc,
                         equalities=equalities)
         replanner._check_contract(doc, where)
+        # The file's "certified" is a claim: replay its certificate over these very bounds.
+        x_lo, x_hi = x_star.copy(), x_star.copy()
+        x_lo[replanner.index], x_hi[replanner.index] = replanner.lower, replanner.upper
+        replanner.recheck = recheck_box(problem, doc, x_lo, x_hi, where)
         return replanner
 
     def _check_box(self) -> None:

@@ -211,14 +211,17 @@ def box_document(plan_doc: dict[str, Any], box, problem, out_path: Path,
                        for lab, i in zip(box.spec.labels, box.spec.indices, strict=True)],
         "certificate": {"status": check.status, "backend": box.spec.backend,
                         "pieces": check.pieces, "smallest_proven_margin": check.min_margin,
-                        "intervals": box.spec.intervals},
+                        "intervals": box.spec.intervals,
+                        # What replan and verify replay before trusting the box.
+                        **({"tree": check.tree.as_dict()} if check.tree is not None else {})},
         "counterexamples": box.counterexamples,
         "larger_box": box.larger,
         "history": box.history,
         "seconds": round(box.seconds, 3),
         "plan": _relative(plan_path, out_path.parent),
     }
-    doc["certified"] = check.status == "certified"
+    # No claim without the certificate that a later command replays.
+    doc["certified"] = check.status == "certified" and check.tree is not None
     return doc
 
 
@@ -421,6 +424,9 @@ def replan_document(box_doc: dict[str, Any], replanner, solution, out_path: Path
     from motionspec.evaluate import equality_residuals, margins
 
     problem = replanner.problem
+    if replanner.recheck is None:
+        raise ValueError("the box's certificate was not re-checked (build the Replanner "
+                         "with Replanner.from_file)")
     if not replanner.in_box(solution.x):
         raise ValueError("the re-planned motion is outside the certified box")
     doc = json.loads(json.dumps(box_doc))  # deep copy of plain JSON
@@ -461,7 +467,11 @@ def replan_document(box_doc: dict[str, Any], replanner, solution, out_path: Path
     }
     doc.pop("inflate", None)
     doc["certified"] = True
+    rc = replanner.recheck
     doc["certificate"] = {"by": "box", "box_file": doc["replan"]["box_file"],
                           "delta": inflate["delta"],
-                          "box_certificate": inflate["certificate"]}
+                          "box_certificate": inflate["certificate"],
+                          "box_recheck": {"backend": rc.backend, "pieces": rc.pieces,
+                                          "largest_upper_bound": rc.largest_bound,
+                                          "cached": rc.cached}}
     return doc

@@ -1,79 +1,57 @@
-"""Re-check a result file on its own: rebuild the certificate and sample the motion densely.
+"""Re-check a result file: rebuild its problem, re-prove the motion, sample it densely.
 
-Nothing of the task file is used: the robot comes from ``robot`` (URDF, locked posture,
-support frame), the motion from ``trajectory`` and ``decision``, the constraints from
-``limits`` (joint position, velocity and torque ranges, the ZMP rectangle). Constraints a
-task added through its own plugins are not in ``limits`` and are not re-checked here.
+Nothing the file says about safety is taken on trust. The problem is rebuilt through the
+registries from the task the result names (its file, SHA-256 checked, or the task embedded
+in the result when that file is gone), so every inequality is re-derived: the built-in
+limits, the step's clearance, any plugin's terms. The file's ``limits`` block (the contract
+other tools read) must be the one that problem gives: a result whose limits were edited
+fails. The motion (``decision.x``) must be the one ``trajectory`` describes.
 
-Dense sampling evaluates the stored B-spline with scipy and the dynamics rebuilt from the
-URDF, independently of the enclosure code.
+Then the certificate is recomputed (for a box: its recorded pieces are replayed over the
+box the file states, or searched afresh for a file without them), and the motion is sampled
+densely twice: every inequality of the problem, and, independently of motionspec's basis
+and dynamics code, the ``limits`` families from scipy's B-splines and the dynamics rebuilt
+from the URDF (:class:`motionspec.motion.Motion`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from motionspec import registry
-from motionspec.certify import Certificate, certify
-from motionspec.constraints.base import BuildContext, Inequality
-from motionspec.constraints.joint_position import JointPosition
-from motionspec.constraints.joint_torque import JointTorque
-from motionspec.constraints.joint_velocity import JointVelocity
-from motionspec.constraints.zmp import Zmp
+from motionspec.certify import Certificate, Partition, certify, replay
 from motionspec.errors import Origin, SpecError
+from motionspec.evaluate import Margins, margins
 from motionspec.motion import Motion
-from motionspec.sip.problem import InequalityGraphs
-from motionspec.spec.model import FootSpec, TermSpec
+from motionspec.sip.problem import Problem, compile_task
 from motionspec.trajectory import BSplineBasis
 
-
-@dataclass(frozen=True)
-class _Context:
-    """What the built-in limit terms read, taken from a result file."""
-
-    joints: tuple[str, ...]
-    basis: BSplineBasis
-    dynamics: Any
-    support_foot: FootSpec
-
-    @property
-    def n_x(self) -> int:
-        return 1 + len(self.joints) * self.basis.n_free
-
-    def term_joints(self, term: TermSpec) -> tuple[str, ...]:
-        return tuple(term.params["joints"])
-
-    joint_index = BuildContext.joint_index
-
-
-@dataclass(frozen=True)
-class ResultProblem(InequalityGraphs):
-    """The inequalities of a result's ``limits`` over its motion, shaped like a Problem."""
-
-    joints: tuple[str, ...]
-    basis: BSplineBasis
-    dynamics: Any
-    inequalities: tuple[Inequality, ...]
-    x: np.ndarray
-    costs: tuple = field(default=())
-
-    @property
-    def n_x(self) -> int:
-        return len(self.x)
+DENSE_CHUNK = 20_000
 
 
 def _bad(path: str, field_path: str, problem: str) -> SpecError:
     return SpecError(Origin(path, None, field_path), problem, "regenerate the result file")
 
 
-def problem_from_result(motion: Motion, path: str) -> ResultProblem:
-    """Rebuild basis, decision vector and limit terms; check they agree with the contract."""
+@dataclass(frozen=True)
+class Decision:
+    """A result's decision vector and the basis it lives in (checked against trajectory)."""
+
+    joints: tuple[str, ...]
+    basis: BSplineBasis
+    x: np.ndarray
+
+
+def decision_of(motion: Motion, path: str) -> Decision:
+    """``decision.x`` with its basis; it must describe the stored trajectory exactly."""
     doc = motion.doc
-    dec, traj, limits = doc.get("decision"), doc["trajectory"], doc["limits"]
+    dec, traj = doc.get("decision"), doc["trajectory"]
     if dec is None:
         raise _bad(path, "decision", "missing: the certificate needs the decision vector")
     try:
@@ -93,28 +71,65 @@ def problem_from_result(motion: Motion, path: str) -> ResultProblem:
     if not np.allclose(ctrl, traj["control_points"], rtol=0, atol=1e-12) or \
             abs(x[0] - motion.duration) > 1e-12:
         raise _bad(path, "trajectory", "control points or duration differ from decision.x")
-    zmp = limits["zmp"]
-    if zmp["frame"] != doc["robot"]["support_frame"] or any(zmp.get("rpy", [0, 0, 0])):
-        raise _bad(path, "limits.zmp.frame", "ZMP bounds must be in the support sole frame")
-    foot = FootSpec("support", zmp["frame"], tuple(zmp["x"]), tuple(zmp["y"]))
-    ctx = _Context(joints, basis, motion.dynamics, foot)
-    origin = Origin(path, None, "limits")
-    terms: list[Inequality] = []
-    for cls, key, value in (
-        (JointPosition, "position", lambda lo_hi: list(lo_hi)),
-        (JointVelocity, "velocity", lambda lo_hi: float(lo_hi[1])),
-        (JointTorque, "torque", lambda lo_hi: float(lo_hi[1])),
-    ):
-        table = limits[key]
-        names = [j for j in joints if j in table]
-        if key != "position" and any(abs(table[j][0] + table[j][1]) > 0 for j in names):
-            raise _bad(path, f"limits.{key}", "velocity and torque ranges must be symmetric")
-        if names:
-            spec = TermSpec(cls.type, {"joints": names,
-                                       "limits": {j: value(table[j]) for j in names}}, origin)
-            terms.append(cls(spec, ctx))
-    terms.append(Zmp(TermSpec("zmp", {}, origin), ctx))
-    return ResultProblem(joints, basis, motion.dynamics, tuple(terms), x)
+    return Decision(joints, basis, x)
+
+
+def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
+    """The problem of the task a result was planned from, rebuilt through the registries.
+
+    The task file named by ``task.file`` when it exists (its SHA-256 must be the recorded
+    one); otherwise the task embedded in ``task.spec``, its robot file resolved from where
+    the task file was.
+    """
+    from motionspec.result import task_of
+    from motionspec.spec import load_task
+
+    path = Path(path)
+    task_file = Path(doc["task"]["file"])
+    if not task_file.is_absolute():
+        task_file = path.resolve().parent / task_file
+    if task_file.is_file():
+        return compile_task(task_of(doc, path))
+    spec = doc["task"]["spec"]
+    robot = spec.get("robot") if isinstance(spec, dict) else None
+    if not isinstance(robot, str):
+        raise _bad(str(path), "task.spec.robot", "the embedded task names no robot file")
+    robot_file = Path(robot) if Path(robot).is_absolute() else task_file.parent / robot
+    embedded = dict(spec, robot=str(robot_file.resolve()))
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / task_file.name
+        copy.write_text(json.dumps(embedded), encoding="utf-8")  # JSON is YAML
+        try:
+            return compile_task(load_task(copy))
+        except SpecError as exc:
+            raise SpecError(Origin(str(path), None, "task.spec"),
+                            f"{task_file} is gone and the embedded task does not load: "
+                            f"{exc.problem}", exc.fix or "keep the task file") from None
+
+
+def limits_disagreement(doc: dict[str, Any], problem: Problem) -> list[str]:
+    """Where the file's ``limits`` differ from the problem's (``field: file vs task``)."""
+    from motionspec.result import limits_of
+
+    want = json.loads(json.dumps(limits_of(problem)))
+    have = doc["limits"]
+    out: list[str] = []
+    for family, table in want.items():
+        got = have.get(family)
+        if not isinstance(got, dict):
+            out.append(f"limits.{family}: missing")
+            continue
+        for key in sorted(set(table) | set(got)):
+            a, b = got.get(key), table.get(key)
+            if isinstance(a, list) and isinstance(b, list) and len(a) == len(b) and all(
+                    isinstance(u, int | float) and isinstance(v, int | float) for u, v in
+                    zip(a, b, strict=True)):
+                if np.allclose(a, b, rtol=1e-12, atol=0.0):
+                    continue
+            elif a == b:
+                continue
+            out.append(f"limits.{family}.{key}: the file says {a}, the task gives {b}")
+    return out
 
 
 @dataclass
@@ -131,9 +146,19 @@ class DenseReport:
             f: {"worst_margin": self.worst[f], "component": self.where[f][0],
                 "t": self.where[f][1], "violations": self.violations[f]} for f in self.worst}}
 
+    def merge(self, other: DenseReport) -> None:
+        """Fold in another report of the same instants: worst of both, violations added."""
+        for f, m in other.worst.items():
+            if f not in self.worst or m < self.worst[f]:
+                self.worst[f], self.where[f] = m, other.where[f]
+            self.violations[f] = self.violations.get(f, 0) + other.violations[f]
 
-def dense_check(motion: Motion, samples: int, chunk: int = 20000) -> DenseReport:
-    """Sample position, velocity, torque and ZMP margins from the result's ``limits``."""
+
+def dense_check(motion: Motion, samples: int, min_normal_force: float = 1.0,
+                chunk: int = DENSE_CHUNK) -> DenseReport:
+    """Sample position, velocity, torque and ZMP margins from the result's ``limits`` with
+    scipy's B-splines and the URDF's dynamics; ``min_normal_force`` (N) is the support
+    force the ZMP needs."""
     limits = motion.doc["limits"]
     joints = motion.joints
     worst: dict[str, float] = {}
@@ -155,8 +180,8 @@ def dense_check(motion: Motion, samples: int, chunk: int = 20000) -> DenseReport
         t = s * motion.duration
         q, qd, _ = motion.state(s)
         tau, wrench, zmp = motion.dynamics_at(s)
-        # The ZMP exists only while the foot presses on the ground (Zmp's default 1 N).
-        update("contact", wrench[2:3], np.array([1.0]), np.array([np.inf]), ["fz"], t)
+        update("contact", wrench[2:3], np.array([min_normal_force]), np.array([np.inf]),
+               ["fz"], t)
         for family, values, prefix in (("position", q, "q"), ("velocity", qd, "qd"),
                                        ("torque", tau, "tau")):
             idx = [k for k, j in enumerate(joints) if j in limits[family]]
@@ -170,10 +195,25 @@ def dense_check(motion: Motion, samples: int, chunk: int = 20000) -> DenseReport
     return DenseReport(samples, worst, where, count)
 
 
-def box_bounds(doc: dict, problem: ResultProblem, path: str) -> tuple[np.ndarray, np.ndarray]:
+def problem_margins(problem: Problem, x: np.ndarray, samples: int,
+                    chunk: int = DENSE_CHUNK) -> DenseReport:
+    """Every inequality term of the problem at ``samples`` instants (the time in s)."""
+    s_all = np.linspace(0.0, 1.0, samples)
+    total = DenseReport(samples, {}, {}, {})
+    for start in range(0, samples, chunk):
+        m: Margins = margins(problem, x, s_all[start:start + chunk])
+        total.merge(DenseReport(m.samples, dict(m.worst),
+                                {f: (c, s * float(x[0])) for f, (c, s) in m.where.items()},
+                                dict(m.violations)))
+    return total
+
+
+def box_bounds(doc: dict, decision: Decision, path: str) -> tuple[np.ndarray, np.ndarray]:
     """X bounds of a result's ``box`` (control points -> free coefficients, ties checked)."""
-    x_lo, x_hi = problem.x.copy(), problem.x.copy()
-    basis, joints = problem.basis, problem.joints
+    if not isinstance(doc.get("box"), dict):
+        raise _bad(path, "box", "missing: a box result states its bounds there")
+    x_lo, x_hi = decision.x.copy(), decision.x.copy()
+    basis, joints = decision.basis, decision.joints
     for k, item in enumerate(doc["box"]["parameters"]):
         where = f"box.parameters[{k}]"
         if item["joint"] not in joints or not 0 <= item["index"] < basis.n_ctrl:
@@ -181,9 +221,9 @@ def box_bounds(doc: dict, problem: ResultProblem, path: str) -> tuple[np.ndarray
         free = int(np.argmax(basis.expand[item["index"]]))
         i = 1 + joints.index(item["joint"]) * basis.n_free + free
         lo, hi = float(item["lower"]), float(item["upper"])
-        if not lo <= problem.x[i] <= hi:
+        if not lo <= decision.x[i] <= hi:
             raise _bad(path, where, "the box does not contain the motion it was built around")
-        if x_lo[i] != problem.x[i] and (x_lo[i], x_hi[i]) != (lo, hi):
+        if x_lo[i] != decision.x[i] and (x_lo[i], x_hi[i]) != (lo, hi):
             raise _bad(path, where, "tied control points disagree on their bounds")
         x_lo[i], x_hi[i] = lo, hi
     return x_lo, x_hi
@@ -204,37 +244,38 @@ def box_motions(x_star: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray, motions:
     return xs
 
 
-def sample_box(motion: Motion, problem: ResultProblem, x_lo: np.ndarray, x_hi: np.ndarray,
-               motions: int, samples: int, seed: int = 0) -> DenseReport:
-    """Dense sampling of random motions in the box and of all its corners (up to 2^10)."""
-    xs = box_motions(problem.x, x_lo, x_hi, motions, seed)
-    total: DenseReport | None = None
-    basis, n = problem.basis, len(problem.joints)
-    for x in xs:
-        ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
-        report = dense_check(motion.with_trajectory(float(x[0]), ctrl), samples)
-        if total is None:
-            total = report
-            continue
-        for f, m in report.worst.items():
-            if m < total.worst[f]:
-                total.worst[f], total.where[f] = m, report.where[f]
-            total.violations[f] += report.violations[f]
-    assert total is not None
-    total.samples = samples * len(xs)
-    return total
+@dataclass
+class Verification:
+    """What ``verify`` found: the recomputed certificate, the dense samples, the terms."""
+
+    certificate: Certificate
+    dense: DenseReport
+    terms: tuple[str, ...]  # every inequality re-checked, by label
+    limits: list[str]  # disagreements of the file's limits with the task's (empty: none)
+
+    @property
+    def certified(self) -> bool:
+        return self.certificate.certified and not self.limits
+
+
+def _min_normal_force(problem: Problem) -> float:
+    forces = [float(t.spec.params.get("min_normal_force", 1.0)) for t in problem.inequalities
+              if t.family == "zmp"]
+    return max(forces, default=1.0)
 
 
 def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
-           intervals: int = 100, box_motions: int = 200,
-           box_samples: int = 2_000) -> tuple[Certificate, DenseReport]:
-    """The certificate recomputed from the file, and the dense sampling report.
+           intervals: int = 100, motions: int = 200,
+           box_samples: int = 2_000) -> Verification:
+    """Re-derive every inequality, recompute the certificate, sample the motion densely.
 
-    For a result with a ``box``, the certificate covers every motion of the box, and the
-    sampling covers ``box_motions`` random motions of it and its corners.
+    For a result with a ``box``, the certificate covers every motion of the box (its
+    recorded pieces replayed, or a fresh search), and the sampling covers ``motions``
+    random motions of it and its corners.
     """
+    path = Path(path)
     motion = Motion.from_file(path)
-    problem = problem_from_result(motion, str(path))
+    decision = decision_of(motion, str(path))
     backends = registry.backends()
     if backend not in backends:
         raise SpecError("--backend", f"unknown backend {backend!r}",
@@ -243,11 +284,38 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
     if not cls.verified:
         raise SpecError("--backend", f"{backend!r} samples, it cannot certify",
                         "use interval or taylor")
+    problem = problem_of(motion.doc, path)
+    if tuple(problem.joints) != decision.joints or problem.n_x != len(decision.x) or \
+            problem.basis.n_free != decision.basis.n_free:
+        raise _bad(str(path), "trajectory.joints", "the task plans other joints or another "
+                   "basis than the result holds")
+    disagree = limits_disagreement(motion.doc, problem)
+    terms = tuple(t.spec.name or f"{t.type} (inequalities[{k}])"
+                  for k, t in enumerate(problem.inequalities))
+    fz = _min_normal_force(problem)
+    engine = cls(problem, problem.task.backend.options)
     if motion.doc["kind"] == "box":
-        x_lo, x_hi = box_bounds(motion.doc, problem, str(path))
-        split = np.where(x_hi > x_lo, x_hi - x_lo, 0.0)
-        cert = certify(problem, x_lo, x_hi, cls(problem), intervals=intervals, max_depth=40,
-                       split_box=split, max_pieces=50_000)
-        return cert, sample_box(motion, problem, x_lo, x_hi, box_motions, box_samples)
-    cert = certify(problem, problem.x, problem.x, cls(problem), intervals=intervals)
-    return cert, dense_check(motion, samples)
+        x_lo, x_hi = box_bounds(motion.doc, decision, str(path))
+        tree = (motion.doc.get("inflate") or {}).get("certificate", {}).get("tree")
+        if isinstance(tree, dict):
+            try:
+                cert = replay(problem, x_lo, x_hi, engine, Partition.from_dict(tree))
+            except ValueError as exc:
+                raise _bad(str(path), "inflate.certificate.tree", str(exc)) from None
+        else:
+            split = np.where(x_hi > x_lo, x_hi - x_lo, 0.0)
+            cert = certify(problem, x_lo, x_hi, engine, intervals=intervals, max_depth=40,
+                           split_box=split, max_pieces=50_000)
+        xs = box_motions(decision.x, x_lo, x_hi, motions)
+        report = DenseReport(box_samples * len(xs), {}, {}, {})
+        basis, n = decision.basis, len(decision.joints)
+        for x in xs:
+            ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
+            report.merge(dense_check(motion.with_trajectory(float(x[0]), ctrl), box_samples,
+                                     fz))
+            report.merge(problem_margins(problem, x, box_samples))
+        return Verification(cert, report, terms, disagree)
+    cert = certify(problem, decision.x, decision.x, engine, intervals=intervals)
+    report = dense_check(motion, samples, fz)
+    report.merge(problem_margins(problem, decision.x, samples))
+    return Verification(cert, report, terms, disagree)

@@ -70,6 +70,25 @@ def kick_plan(tmp_path_factory: pytest.TempPathFactory) -> KickPlan:
     return KickPlan(out, doc, captured[0], run.stdout, run.stderr, task_bytes)
 
 
+@pytest.fixture(scope="session")
+def kick_box(kick_plan: KickPlan, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A certified box around the session's kick plan, inflated with a 20 s budget (a box a
+    little smaller than ``motionspec inflate``'s, still certified)."""
+    import dataclasses
+
+    from motionspec.inflate import inflate, inflate_spec
+    from motionspec.result import box_document, write_json
+
+    plan_path, plan_doc, result = kick_plan
+    problem = result.problem
+    spec = dataclasses.replace(inflate_spec(problem), tolerance=0.5, seconds=20.0)
+    box = inflate(problem, np.asarray(plan_doc["decision"]["x"], dtype=float), spec)
+    assert box.delta > 0 and box.check.status == "certified"
+    out = tmp_path_factory.mktemp("box") / "box.json"
+    write_json(box_document(plan_doc, box, problem, out, plan_path), out)
+    return out
+
+
 def splines_of(doc: dict[str, Any]) -> list[BSpline]:
     """One scipy B-spline per planned joint, on normalised time, from the result alone."""
     traj = doc["trajectory"]

@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import URDF, task_copy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -64,8 +65,9 @@ def test_kick_plan_is_certified(kick_plan):
 
 
 def test_verify_agrees_and_dense_sampling_finds_no_violation(kick_plan):
-    cert, dense = verify(kick_plan.path, "taylor", samples=100_000)
-    assert cert.certified
+    check = verify(kick_plan.path, "taylor", samples=100_000)
+    cert, dense = check.certificate, check.dense
+    assert check.certified and not check.limits
     assert dense.samples == 100_000
     assert all(n == 0 for n in dense.violations.values()), dense.violations
     assert all(m > 0 for m in dense.worst.values()), dense.worst
@@ -138,10 +140,25 @@ def test_grid_backend_cannot_certify(setup):
         certify(problem, x, x, GridBackend(problem))
 
 
-def _limit_at(doc, joint, limit):
+def _limit_at(doc, joint, limit, folder, name):
+    """The plan's motion under a task whose torque limit of ``joint`` is ``limit`` (N m):
+    verify re-derives limits from the task, so the change is made there, and the result's
+    ``limits`` and task fields follow it."""
+    import hashlib
+
+    import yaml
+
+    task = task_copy(folder, "- {type: joint_torque}",
+                     f"- {{type: joint_torque, limits: {{{joint}: {limit!r} N m}}}}",
+                     name=f"{name}.yaml")
     doc = copy.deepcopy(doc)
     doc["limits"]["torque"][joint] = [-limit, limit]
-    return doc
+    doc["task"] |= {"file": task.name, "sha256": hashlib.sha256(task.read_bytes()).hexdigest(),
+                    "spec": yaml.safe_load(task.read_text())}
+    doc["robot"]["urdf"] = str(URDF)  # the copy lives in another folder than the plan
+    path = folder / f"{name}.json"
+    path.write_text(json.dumps(doc))
+    return path
 
 
 def test_a_limit_below_the_true_peak_is_a_violation(kick_plan, tmp_path):
@@ -156,19 +173,19 @@ def test_a_limit_below_the_true_peak_is_a_violation(kick_plan, tmp_path):
     peak = float(np.abs(values[:, c]).max())
     where = s[int(np.argmax(np.abs(values[:, c])))]
 
-    low = tmp_path / "low.json"
-    low.write_text(json.dumps(_limit_at(kick_plan.doc, joint, peak - 0.05)))
-    cert, dense = verify(low, "taylor", samples=4001)
+    low = _limit_at(kick_plan.doc, joint, peak - 0.05, tmp_path, "low")
+    check = verify(low, "taylor", samples=4001)
+    cert, dense = check.certificate, check.dense
+    assert not check.limits
     assert not cert.certified
     assert dense.violations["torque"] > 0
     assert cert.violations, "a sampled violation must be reported as such"
     assert any(abs(v_s - where) < 0.05 for v_s, *_ in cert.violations)
 
     # Just above the peak the bisection proves it again.
-    high = tmp_path / "high.json"
-    high.write_text(json.dumps(_limit_at(kick_plan.doc, joint, peak + 0.01)))
-    cert, dense = verify(high, "taylor", samples=4001)
-    assert cert.certified and dense.violations["torque"] == 0
+    high = _limit_at(kick_plan.doc, joint, peak + 0.01, tmp_path, "high")
+    check = verify(high, "taylor", samples=4001)
+    assert check.certified and check.dense.violations["torque"] == 0
 
 
 def test_points_checked_report():

@@ -1,6 +1,6 @@
 """Re-planning inside the certified box (issue 5): replan, closest targets, reach.
 
-The box is inflated ONCE per session (module fixture ``kick_box``) from the session's kick
+The box is inflated ONCE per session (fixture ``kick_box`` in conftest.py) from the session's kick
 plan with a small time budget (a box a little smaller than ``motionspec inflate``'s, still
 certified), and every test reads it. What the tests pin down:
 
@@ -42,21 +42,6 @@ SEED_TARGET = {"ball.x": 0.015, "ball.height": 0.03}  # the seed's re-plan (IROS
 
 def invoke(*args: str) -> Any:
     return CliRunner().invoke(app, list(args))
-
-
-@pytest.fixture(scope="module")
-def kick_box(kick_plan, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A certified box around the session's kick plan, inflated with a 12 s budget."""
-    from motionspec.inflate import inflate, inflate_spec
-
-    plan_path, plan_doc, result = kick_plan
-    problem = result.problem
-    spec = dataclasses.replace(inflate_spec(problem), tolerance=0.5, seconds=12.0)
-    box = inflate(problem, np.asarray(plan_doc["decision"]["x"], dtype=float), spec)
-    assert box.delta > 0 and box.check.status == "certified"
-    out = tmp_path_factory.mktemp("box") / "box.json"
-    write_json(box_document(plan_doc, box, problem, out, plan_path), out)
-    return out
 
 
 @pytest.fixture(scope="module")
