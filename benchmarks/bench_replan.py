@@ -9,8 +9,9 @@ kick into a temporary folder (about 1.5 minutes; not timed).
 
 What it measures (see benchmarks/README.md, "Re-planning benchmark"):
 
-* ``Replanner.from_file`` (read the box, re-load and compile the task, build the SX graph
-  and the sqpmethod solver), in this process;
+* ``Replanner.from_file`` (read the box, re-load and compile the task, replay the box's
+  certificate, build the SX graph and the sqpmethod solver), in this process; the replay of
+  the certificate alone without the cache, and ``from_file`` again with the replay cached;
 * the latency of ``Replanner.solve`` over ``--targets`` random REACHABLE targets after
   ``--warmup`` uncounted solves: each target is the contact point (ball.x, ball.height) of a
   motion drawn uniformly in the box and projected onto the kick-speed equality (a uniform
@@ -110,11 +111,21 @@ def main(argv: list[str] | None = None) -> int:
             _run(["inflate", str(tmp / "plan.json"), "-o", str(tmp / "box.json"), "-q"])
             box_path = tmp / "box.json"
 
+        from motionspec.recheck import recheck_box
         from motionspec.replan import RESIDUAL_TOL, Replanner, sample_reachable
 
         t = time.perf_counter()
         replanner = Replanner.from_file(box_path)
         build = time.perf_counter() - t
+        # The box's certificate replayed without the cache (what a new or edited box file
+        # costs), then from_file again with the cache warm (what every later replan costs).
+        t = time.perf_counter()
+        replay = recheck_box(replanner.problem, replanner.doc, *replanner.box_bounds(),
+                             str(box_path), use_cache=False)
+        replay_s = time.perf_counter() - t
+        t = time.perf_counter()
+        Replanner.from_file(box_path)
+        cached_s = time.perf_counter() - t
         t = time.perf_counter()
         samples = sample_reachable(replanner, args.targets + args.warmup, seed=args.seed)
         sampling = time.perf_counter() - t
@@ -168,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     raw.update({
         "box": str(args.box or "(planned and inflated in a temporary folder)"),
         "build_seconds": build, "sampling_seconds": sampling,
+        "recheck": {"replay_seconds": replay_s, "pieces": replay.pieces,
+                    "from_file_cached_seconds": cached_s},
         "targets": len(targets) - args.warmup, "rounds": args.rounds, "solves": n,
         "latency_ms": _pct(lat_ms), "cpu_ms": _pct(cpu_ms), "p99_per_round_ms": round_p99,
         "success": ok, "optimal": optimal,
@@ -207,8 +220,12 @@ def main(argv: list[str] | None = None) -> int:
               f"tolerance); iterations {raw['iterations']}")
     con.print(f"unreachable: {closest_ok}/{len(bad)} re-planned to their closest reachable "
               "target")
-    con.print(f"Replanner.from_file: {build * 1e3:.0f} ms; drawing the targets: "
-              f"{sampling:.2f} s")
+    con.print(f"Replanner.from_file: {build * 1e3:.0f} ms (first in this process); "
+              f"drawing the targets: {sampling:.2f} s")
+    rc = raw["recheck"]
+    con.print(f"box re-check: replay of its {rc['pieces']} certificate pieces "
+              f"{rc['replay_seconds']:.2f} s uncached; Replanner.from_file with the replay "
+              f"cached {rc['from_file_cached_seconds'] * 1e3:.0f} ms")
     con.print(f"CLI `motionspec replan box.json --set ... -o ...`: median "
               f"{statistics.median(cli_wall):.2f} s [{min(cli_wall):.2f}-{max(cli_wall):.2f}] "
               f"over {len(cli_wall)} fresh processes")

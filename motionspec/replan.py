@@ -292,10 +292,14 @@ class Replanner:
                         equalities=equalities)
         replanner._check_contract(doc, where)
         # The file's "certified" is a claim: replay its certificate over these very bounds.
-        x_lo, x_hi = x_star.copy(), x_star.copy()
-        x_lo[replanner.index], x_hi[replanner.index] = replanner.lower, replanner.upper
-        replanner.recheck = recheck_box(problem, doc, x_lo, x_hi, where)
+        replanner.recheck = recheck_box(problem, doc, *replanner.box_bounds(), where)
         return replanner
+
+    def box_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box as full X bounds: the moving entries' ranges, X* elsewhere."""
+        x_lo, x_hi = self.x_star.copy(), self.x_star.copy()
+        x_lo[self.index], x_hi[self.index] = self.lower, self.upper
+        return x_lo, x_hi
 
     def _check_box(self) -> None:
         where = str(self.source or "box")
