@@ -188,3 +188,26 @@ def test_bad_budget_and_method_keys_exit_2_with_one_line(tmp_path, old, new, fie
     line = _one_line_error(run)
     assert f"{task}:" in line and f": {field}:" in line and ";" in line, line
     assert not out.exists()
+
+
+def test_the_local_maximiser_is_the_largest_violation_between_grid_instants(planned) -> None:
+    """Between two grid instants where the grid plan breaks a limit, the instant the
+    exchange step adds is where the violation is largest (checked on 20,001 instants)."""
+    from motionspec.sip import semi_infinite as sip
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
+    grid, _ = planned
+    problem = compile_task(load_task(grid.path.parent / grid.doc["task"]["file"]))
+    x = np.asarray(grid.doc["decision"]["x"], dtype=float)
+    instants = np.asarray(grid.doc["backend"]["samples"], dtype=float)
+    dense = np.linspace(0.0, 1.0, 20_001)
+    h = sip.violation(problem, x, dense)
+    c = int(np.argmax(h.max(axis=0)))  # the most violated component
+    k = int(np.searchsorted(instants, dense[np.argmax(h[:, c])]) - 1)
+    a, b = instants[k], instants[k + 1]
+    s_star, h_star = sip.local_maximiser(problem, x, c, a, b)
+    inside = (dense >= a) & (dense <= b)
+    assert a <= s_star <= b
+    assert h_star > 0 and h_star >= h[inside, c].max() - 1e-12
+    assert sip.violation(problem, x, s_star)[0, c] == pytest.approx(h_star)

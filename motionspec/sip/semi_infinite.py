@@ -8,20 +8,24 @@ alone chases the overshoot (the optimum slides onto the limit at each new instan
 overshoots beside it). The methods here, selected by ``solver.sip``:
 
 - ``restriction`` (default): restriction of the right-hand side (Mitsos 2011) combined
-  with exchange of local maximisers (Blankenship and Falk 1976). The NLP holds every row
-  ``eps`` inside its limit at every grid instant (``eps`` a fraction ``solver.sip_eps`` of
-  the row's span); per failing interval, the instant maximising the violated row (dense
-  sampling of the grid cell around it, then a bounded scalar refinement) joins the grid.
-  Near a local maximiser the overshoot between instants is second order in their distance,
-  so once the maximiser is a grid instant the ``eps`` restriction covers the drift of the
-  maximiser from one solve to the next: a few rounds reach a certified point.
+  with exchange of local maximisers (Blankenship and Falk 1976). Each row found failing is
+  held ``eps`` inside its limit at every grid instant (``eps`` a fraction
+  ``solver.sip_eps`` of the row's span), and the instant maximising it on each stretch
+  where it fails joins the grid: every peak of a dense sampling past the limit (or past
+  ``-eps`` for a row already restricted), and every grid cell holding intervals the
+  certificate left unproven; dense sampling of the stretch, then a bounded scalar
+  refinement. Near a local maximiser the overshoot between instants is second order in
+  their distance, so once the maximiser is a grid instant the ``eps`` restriction covers
+  the drift of the maximiser from one solve to the next: a few rounds reach a certified
+  point.
 - ``exchange``: the same local maximisers, with no restriction (``eps = 0``).
 - ``tighten``: the earlier heuristic: sampled violations are added, over-estimated intervals
   get their midpoint tightened by 1.5x the excess.
 
 Where the certificate fails although the sampled maximum is inside the restricted bound
 (the enclosure over-estimates by more than ``eps``), the restriction at the maximiser grows
-by 1.5x the certificate's excess; a restricted NLP IPOPT cannot solve halves ``eps``.
+by 1.5x the certificate's excess; a restricted NLP IPOPT cannot solve halves ``eps``
+(:func:`motionspec.plan.plan` drives the rounds).
 """
 
 from __future__ import annotations
@@ -35,7 +39,6 @@ from motionspec.certify import Certificate
 from motionspec.evaluate import state_values
 from motionspec.sip.problem import Problem
 
-METHODS = ("restriction", "exchange", "tighten")
 TIGHTEN_SLACK = 0.5  # tighten by 1.5x the excess: the next enclosure moves with the values
 CELL_SAMPLES = 65  # dense samples per grid cell before the scalar refinement
 S_TOL = 1e-10  # normalised time: instants closer than this are the same instant
@@ -229,7 +232,7 @@ def tighten(problem: Problem, cert: Certificate, grid: Grid) -> int:
     n = grid.tightening.shape[1]
     changed = 0
     for s, *_ in cert.violations:
-        grid.add(s, np.zeros(n))
+        changed += grid.add(s, np.zeros(n))
     for a, b, r, excess in cert.overestimated:
         row = np.zeros(n)
         row[meta.component[r]] = excess * meta.scale[r] * (1.0 + TIGHTEN_SLACK)
@@ -263,6 +266,7 @@ def component_of(problem: Problem, comp: int) -> tuple[str, str, str]:
 def row_unit(problem: Problem, family: str) -> str:
     """The unit of a certificate row's excess: the ZMP is certified as moments about the
     sole's bounds (N m) with a normal-force row (N); other rows are in their term's unit."""
-    if family in ("zmp", "contact"):
-        return {"zmp": "N m", "contact": "N"}[family]
+    certified_as = {"zmp": "N m", "contact": "N"}
+    if family in certified_as:
+        return certified_as[family]
     return next((t.unit for t in problem.inequalities if t.family == family), "")
