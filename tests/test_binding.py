@@ -211,3 +211,18 @@ def test_the_local_maximiser_is_the_largest_violation_between_grid_instants(plan
     assert a <= s_star <= b
     assert h_star > 0 and h_star >= h[inside, c].max() - 1e-12
     assert sip.violation(problem, x, s_star)[0, c] == pytest.approx(h_star)
+
+
+def test_show_draws_the_binding_rows(planned, tmp_path) -> None:
+    from motionspec.show.figures import _binding_rows, load
+
+    grid, cert = planned
+    run = CliRunner().invoke(app, ["show", str(cert.path), "-o", str(tmp_path / "figs")])
+    assert run.exit_code == 0, run.stderr + repr(run.exception)
+    assert (tmp_path / "figs" / "binding.png").stat().st_size > 1000
+    rows = _binding_rows(load(grid.path))
+    labels = [label for label, *_ in rows]
+    # The grid plan's rows that pass their limits are drawn, each against that limit.
+    assert any(lb.startswith("tau[R_LAA_R_LFE_joint]") for lb in labels), labels
+    assert any(lb.startswith("zmp.y") for lb in labels), labels
+    assert max(float(d.max()) for _, d, _, _ in rows) > 0
