@@ -2,24 +2,27 @@
 
 Run from the repository's top folder::
 
-    .venv/bin/python benchmarks/bench_binding.py [--repeats 1] [--methods restriction,exchange]
+    .venv/bin/python benchmarks/bench_binding.py [--repeats 3] [--methods restriction,exchange]
     .venv/bin/python benchmarks/bench_binding.py --binding my_task.yaml,other.yaml --no-others
 
 For each binding task (default ``tasks/hoap3_kick_binding.yaml`` and
 ``tasks/hoap3_step_binding.yaml``; ``--binding`` takes any task files), in this one process,
 after one uncounted grid plan that fills the kernel cache:
 
-* the **grid plan** (the task with ``backend: grid``): wall time of :func:`motionspec.plan.plan`
-  (median of ``--repeats``), its cost, and its worst violation between grid points on
-  100,000 dense instants (torque and ZMP);
-* the **certified plan** with each ``solver.sip`` method of ``--methods``: wall time (median),
-  ratio to the grid plan's, rounds, price of safety (certified cost over the grid plan's, in
-  %), certified, and the worst margin on 100,000 dense instants;
+* the **grid plan** (the task with ``backend: grid``): wall and CPU time of
+  :func:`motionspec.plan.plan` (medians of ``--repeats``), and its worst violation between
+  grid points on 100,000 dense instants (torque, ZMP, ...);
+* the **certified plan** with each ``solver.sip`` method of ``--methods``: wall and CPU time
+  (medians) and their ratios to the grid plan's, rounds, price of safety (certified cost
+  over the grid plan's, in %), certified, and the worst margin on 100,000 dense instants.
 
-then every other bundled task (``tasks/*.yaml`` but the binding ones; ``g1_kick`` only with
+Then every other bundled task (``tasks/*.yaml`` but the binding ones; ``g1_kick`` only with
 ``motionspec[robots]`` installed) is planned certified with the default method, to check it
 still certifies in one round. Targets (issue 11): certified, at most 3 rounds, at most 3x the
 grid plan's wall time, price of safety under 1 %.
+
+The runs are interleaved (grid, each method, grid, ...), and CPU time is given besides wall
+time: on a machine shared with other work the wall times drift, the CPU times much less.
 """
 
 from __future__ import annotations
@@ -51,21 +54,18 @@ def _spec(path: Path, backend: str | None = None, method: str | None = None):
     return spec
 
 
-def _timed(spec, repeats: int) -> tuple[float, object | None, str]:
-    """Median wall time of ``plan(spec)`` over ``repeats``, the last result (None with the
-    error's text when the plan is not certified or fails)."""
+def _timed(spec) -> tuple[float, float, object | None, str]:
+    """Wall and CPU time of one ``plan(spec)``, its result (the uncertified one, with the
+    error's text, when the plan is not certified; None when it fails)."""
     from motionspec.errors import SolveError
     from motionspec.plan import plan
 
-    walls, result, error = [], None, ""
-    for _ in range(repeats):
-        start = time.perf_counter()
-        try:
-            result = plan(spec)
-        except SolveError as exc:
-            result, error = getattr(exc, "result", None), str(exc)
-        walls.append(time.perf_counter() - start)
-    return statistics.median(walls), result, error
+    wall, cpu = time.perf_counter(), time.process_time()
+    try:
+        result, error = plan(spec), ""
+    except SolveError as exc:
+        result, error = getattr(exc, "result", None), str(exc)
+    return time.perf_counter() - wall, time.process_time() - cpu, result, error
 
 
 def _dense(result) -> dict[str, float]:
@@ -77,24 +77,37 @@ def _dense(result) -> dict[str, float]:
 
 
 def _binding_rows(path: Path, methods: list[str], repeats: int) -> list[dict]:
-    _timed(_spec(path, backend="grid"), 1)  # kernels compiled and cached, not counted
-    grid_s, grid, _ = _timed(_spec(path, backend="grid"), repeats)
-    rows = [{"task": path.stem, "method": "grid", "wall_s": grid_s, "cost": grid.cost,
-             "dense": _dense(grid)}]
-    for method in methods:
-        wall, res, error = _timed(_spec(path, method=method), repeats)
-        row = {"task": path.stem, "method": method, "wall_s": wall, "ratio": wall / grid_s,
-               "error": error}
-        if res is not None:
+    """The grid plan and each method's certified plan, ``repeats`` times each, interleaved
+    (grid, methods, grid, methods, ...) so that a change in the machine's load weighs on
+    all alike; medians of wall and CPU time."""
+    _timed(_spec(path, backend="grid"))  # kernels compiled and cached, not counted
+    specs = {"grid": _spec(path, backend="grid")} | {m: _spec(path, method=m) for m in methods}
+    runs: dict[str, list] = {name: [] for name in specs}
+    for _ in range(repeats):
+        for name, spec in specs.items():
+            runs[name].append(_timed(spec))
+    rows = []
+    for name, rs in runs.items():
+        wall = statistics.median(r[0] for r in rs)
+        cpu = statistics.median(r[1] for r in rs)
+        _, _, res, error = rs[-1]
+        rows.append({"task": path.stem, "method": name, "wall_s": wall, "cpu_s": cpu,
+                     "error": error, "result": res})
+    grid = rows[0]
+    for row in rows:
+        res = row.pop("result")
+        row |= {"ratio": row["wall_s"] / grid["wall_s"], "cpu_ratio": row["cpu_s"] / grid["cpu_s"]}
+        if res is None:
+            continue
+        row |= {"cost": res.cost, "dense": _dense(res), "grid_points": len(res.samples)}
+        if row["method"] != "grid":
             sip = res.certificate["sip"]
             row |= {"rounds": len(sip["rounds"]), "certified": res.certified,
-                    "price_percent": 100.0 * (res.cost - grid.cost) / abs(grid.cost),
-                    "cost": res.cost, "grid_points": len(res.samples), "dense": _dense(res)}
-        rows.append(row)
+                    "price_percent": sip["price_of_safety_percent"]}
     return rows
 
 
-def _other_rows(skip: set[str], repeats: int) -> list[dict]:
+def _other_rows(skip: set[str]) -> list[dict]:
     from importlib import metadata
 
     try:
@@ -106,7 +119,7 @@ def _other_rows(skip: set[str], repeats: int) -> list[dict]:
     for path in sorted((ROOT / "tasks").glob("*.yaml")):
         if path.stem in skip or (path.stem.startswith("g1") and not g1):
             continue
-        wall, res, error = _timed(_spec(path), repeats)
+        wall, _, res, error = _timed(_spec(path))
         rows.append({"task": path.stem, "wall_s": wall, "error": error,
                      "rounds": len(res.certificate["sip"]["rounds"]) if res else None,
                      "certified": bool(res and res.certified)})
@@ -136,21 +149,23 @@ def main() -> None:
           f"CasADi {info['casadi']}; median of {args.repeats} run(s), in one process")
     rows = [r for p in paths for r in _binding_rows(p, methods, args.repeats)]
     print()
-    print("| task | method | wall s | x grid | rounds | price of safety | certified | "
-          "grid points | worst margin on 100,000 instants |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| task | method | wall s | x grid | CPU s | x grid (CPU) | rounds | "
+          "price of safety | certified | grid points | worst margin on 100,000 instants |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
+        times = (f"{r['wall_s']:.2f} | {r['ratio']:.2f} | {r['cpu_s']:.2f} | "
+                 f"{r['cpu_ratio']:.2f}")
         if r["method"] == "grid":
-            print(f"| {r['task']} | grid plan | {r['wall_s']:.2f} | 1 | - | - | - | - | "
+            print(f"| {r['task']} | grid plan | {times} | - | - | - | {r['grid_points']} | "
                   f"{_fmt_dense(r['dense'])} |")
         elif "rounds" in r:
-            print(f"| {r['task']} | {r['method']} | {r['wall_s']:.2f} | {r['ratio']:.2f} | "
-                  f"{r['rounds']} | {r['price_percent']:.3f} % | {r['certified']} | "
-                  f"{r['grid_points']} | {_fmt_dense(r['dense'])} |")
+            print(f"| {r['task']} | {r['method']} | {times} | {r['rounds']} | "
+                  f"{r['price_percent']:.3f} % | {r['certified']} | {r['grid_points']} | "
+                  f"{_fmt_dense(r['dense'])} |")
         else:
-            print(f"| {r['task']} | {r['method']} | {r['wall_s']:.2f} | {r['ratio']:.2f} | "
-                  f"- | - | False | - | {r['error'][:80]} |")
-    others = [] if args.no_others else _other_rows({p.stem for p in paths}, args.repeats)
+            print(f"| {r['task']} | {r['method']} | {times} | - | - | False | - | "
+                  f"{r['error'][:80]} |")
+    others = [] if args.no_others else _other_rows({p.stem for p in paths})
     if others:
         print()
         print("| non-binding task | wall s | rounds | certified |")
