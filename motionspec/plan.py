@@ -77,8 +77,8 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     ``solver.sip_seconds`` are spent. The result's ``certificate.sip`` records the rounds
     and the price of safety (certified cost over the plain grid's, in %).
 
-    Raises :class:`SolveError` when IPOPT does not converge (naming the family the last
-    iterate violates most), and :class:`UncertifiedPlanError` (a SolveError: exit code 1; its
+    Raises :class:`SolveError` when IPOPT does not converge (naming the families its last
+    iterate breaks), and :class:`UncertifiedPlanError` (a SolveError: exit code 1; its
     ``result`` holds the uncertified plan) when the budget ends before a certificate.
     """
     say = progress or (lambda _msg: None)
@@ -134,7 +134,8 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
 
 def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: float,
                    stats: SolveStats, samples: np.ndarray, backend: Backend, say: Progress,
-                   times: dict[str, float]):
+                   times: dict[str, float]
+                   ) -> tuple[np.ndarray, float, SolveStats, np.ndarray, dict]:
     """Certify the grid solution with the real limits; while it is not certified, re-solve
     the grid NLP the task's ``solver.sip`` method makes of the certificate (see
     :mod:`motionspec.sip.semi_infinite`), warm-started, within ``solver.sip_rounds``
@@ -209,7 +210,8 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
 
 
 def _resolve(problem: Problem, kernels: Kernels, grid: sip.Grid, x: np.ndarray,
-             fraction: float, say: Progress, times: dict[str, float]):
+             fraction: float, say: Progress, times: dict[str, float]
+             ) -> tuple[np.ndarray, float, SolveStats, float]:
     """The grid NLP on ``grid``, warm-started at ``x``. A restricted NLP IPOPT cannot solve
     has its restriction halved (Mitsos: a smaller eps keeps the restricted problem
     feasible), down to no restriction. Returns (X, cost, stats, the restriction used)."""
