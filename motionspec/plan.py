@@ -66,7 +66,7 @@ def grid_samples(n: int, breaks: np.ndarray = ()) -> np.ndarray:
 
 
 def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = None,
-         verify: type[Backend] | None = None) -> PlanResult:
+         verify: type[Backend] | None = None, initial: np.ndarray | None = None) -> PlanResult:
     """Plan the task's motion on a grid of ``points`` instants (default: the task's).
 
     With a verified backend (the task's ``backend.name``, or ``verify``), the grid solution
@@ -75,7 +75,8 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     restriction of the right-hand side with exchange of local maximisers) re-solves the
     grid NLP, warm-started, until certified or ``solver.sip_rounds`` rounds or
     ``solver.sip_seconds`` are spent. The result's ``certificate.sip`` records the rounds
-    and the price of safety (certified cost over the plain grid's, in %).
+    and the price of safety (certified cost over the plain grid's, in %). ``initial``
+    (default: the task's initial guess) is IPOPT's starting X.
 
     Raises :class:`SolveError` when IPOPT does not converge (naming the families its last
     iterate breaks), and :class:`UncertifiedPlanError` (a SolveError: exit code 1; its
@@ -99,7 +100,12 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
     times["build"] = time.perf_counter() - start
 
     say("solving with IPOPT")
-    x, cost, stats = solver.solve(problem.initial_guess(), problem.targets().values)
+    # ``initial`` warm-starts IPOPT (motionspec atlas: from a neighbouring seed's plan).
+    x0 = problem.initial_guess() if initial is None else np.asarray(initial, dtype=float)
+    if x0.shape != (problem.n_x,):
+        raise SpecError("initial", f"has {x0.size} entries, the task has {problem.n_x}",
+                        "warm-start from a plan of the same task")
+    x, cost, stats = solver.solve(x0, problem.targets().values)
     times["solve"] = stats.solve_time
     _check(stats, task, problem, x)
 
