@@ -1,0 +1,766 @@
+"""A certified motion atlas over task space: many boxes whose re-plannable sets cover a range.
+
+One certified box re-plans a small neighbourhood of one plan. ``motionspec atlas`` covers a
+*range* of targets (``ball.x`` in [-1, 1.7] cm, ``ball.height`` in [2.5, 3.5] cm) with many
+boxes, built as Dask tasks (:mod:`dask.distributed`), one task per **seed**:
+
+    seed target -> plan (certified) -> inflate (the task's ``inflate:``) -> reach -> cover
+
+and re-plans from the one box that reaches the requested targets.
+
+**Coverage, and what "provably" means.** The range is sampled by a regular grid of targets
+(``points_per_axis`` per range). A grid target is *covered* when some box's
+:class:`~motionspec.replan.Replanner`, built by :meth:`Replanner.from_file` (which replays
+the box's certificate before trusting it), re-plans it successfully: every equality holds
+to 1e-6 and the motion lies in the certified box, so it is certified safe for all t. The
+coverage is the share of grid targets covered; the holes are the others. Between grid
+targets nothing is claimed: ``Atlas.solve`` re-plans every request afresh, from a box
+re-checked the same way.
+
+**Seeding** runs in rounds, each round a batch of seeds chosen from the coverage so far:
+first the grid target nearest the task's own targets and targets spread over the range;
+then the uncovered grid targets nearest to covered ones (spread apart), each warm-started
+from the plan of the box that covers its nearest covered neighbour. Rounds depend only on
+the boxes already built, never on which worker finished first, so a re-run (resume) or a
+run that lost a worker builds the same boxes. The build ends when every grid target is
+covered, ``max_boxes`` seeds were tried, the time budget is spent, or no untried uncovered
+target is left.
+
+**Files** (every one written atomically, as it finishes), in ``DIR/boxes/`` under a key
+that hashes the task's SHA-256 and the seed target: ``KEY.plan.json``, ``KEY.box.json``
+(usable by every command: ``motionspec replan DIR/boxes/KEY.box.json``), ``KEY.reach.json``
+(``motionspec reach``'s document over the range's targets), or ``KEY.failed.json`` for a
+seed whose plan or box could not be certified. A seed task whose box file exists skips the
+plan and the inflation: re-running the same command resumes. ``DIR/atlas.json``
+(``schemas/atlas.schema.json``) is rewritten after every round.
+
+**Kernels** are compiled once, by the client, into the kernel cache folder
+(:func:`motionspec.sip.kernels.cache_dir`, ``$MOTIONSPEC_CACHE``) before any task is
+submitted; workers load them from there (workers on other machines need the same folder,
+and ``DIR`` and the task file at the same paths).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+
+from motionspec import __version__
+from motionspec.errors import (
+    MotionspecError,
+    Origin,
+    SolveError,
+    SpecError,
+    UnreachableError,
+)
+
+FORMAT = "motionspec.atlas/1"
+#: Default grid targets per range axis, by number of ranges (about a thousand in all).
+GRID_POINTS = {1: 101, 2: 31, 3: 10}
+#: Re-plannable samples and enclosure sub-boxes of each box's reach (``motionspec reach``
+#: defaults are 500 and 2^12: the atlas needs only an index, and reach runs once per box).
+REACH_SAMPLES = 200
+REACH_SPLITS = 10
+#: How many seeds of a round may sit within this many grid steps of each other: seeds too
+#: close together re-plan the same targets.
+SEED_SPACING = 3.0
+#: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
+RETRIES = 2
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class TargetRange:
+    """One ``--range NAME=LO..HI``: a target of the task and its closed interval (SI)."""
+
+    name: str
+    lower: float
+    upper: float
+
+
+def seed_key(task_sha256: str, targets: Mapping[str, float]) -> str:
+    """The file key of a seed: a hash of the task's SHA-256 and the seed's targets."""
+    text = json.dumps({"task": task_sha256,
+                       "targets": {k: float(v).hex() for k, v in sorted(targets.items())}},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def grid_targets(ranges: Sequence[TargetRange], points: Sequence[int]) -> np.ndarray:
+    """The grid of targets over the ranges, ``(n, len(ranges))``, first range slowest."""
+    axes = [np.linspace(r.lower, r.upper, n) if r.upper > r.lower else np.array([r.lower])
+            for r, n in zip(ranges, points, strict=True)]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=1)
+
+
+def default_points(ranges: Sequence[TargetRange]) -> list[int]:
+    """Grid targets per axis: about a thousand in all, one on a degenerate range."""
+    n = GRID_POINTS.get(len(ranges), max(2, int(1000 ** (1 / max(len(ranges), 1)))))
+    return [n if r.upper > r.lower else 1 for r in ranges]
+
+
+def _normalise(values: np.ndarray, ranges: Sequence[TargetRange]) -> np.ndarray:
+    lo = np.array([r.lower for r in ranges])
+    span = np.array([r.upper - r.lower for r in ranges])
+    return (values - lo) / np.where(span > 0, span, 1.0)
+
+
+# ------------------------------------------------------------------------ worker side
+
+
+def _paths(folder: Path, key: str) -> dict[str, Path]:
+    return {kind: folder / "boxes" / f"{key}.{kind}.json"
+            for kind in ("plan", "box", "reach", "failed")}
+
+
+def build_seed(job: dict[str, Any]) -> dict[str, Any]:
+    """One Dask task: plan, certify, inflate and reach at a seed target, then cover the grid.
+
+    ``job`` (plain data, so it travels to any worker): ``task`` (path), ``folder`` (the
+    atlas DIR), ``key``, ``seed`` ({target: SI value}), ``initial`` (X to warm-start IPOPT
+    from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
+    targets), ``grid`` (grid targets, rows). A box file already in the folder is reused
+    (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets the
+    box re-plans (``covered``, indices), its X* and its re-plannable hull.
+    """
+    from motionspec.inflate import inflate, inflate_spec
+    from motionspec.plan import plan
+    from motionspec.reach import reach
+    from motionspec.replan import Replanner
+    from motionspec.result import atomic_write_text, box_document, plan_document, write_json
+    from motionspec.spec import load_task
+
+    folder, key = Path(job["folder"]), job["key"]
+    paths = _paths(folder, key)
+    record: dict[str, Any] = {"key": key, "seed": dict(job["seed"]), "resumed": False}
+    start = time.perf_counter()
+    if paths["failed"].is_file():
+        return record | json.loads(paths["failed"].read_text()) | {"resumed": True}
+    if paths["box"].is_file():
+        record["resumed"] = True
+    else:
+        task = load_task(job["task"])
+        task = replace(task, targets={**task.targets, **job["seed"]})
+        initial = None if job["initial"] is None else np.asarray(job["initial"], dtype=float)
+        try:
+            result = plan(task, initial=initial)
+            plan_doc = plan_document(result, paths["plan"])
+            write_json(plan_doc, paths["plan"])
+            spec = replace(inflate_spec(result.problem), seconds=float(job["box_seconds"]))
+            box = inflate(result.problem, result.x, spec)
+        except (SolveError, SpecError) as exc:  # an uncertifiable seed: a hole, not a crash
+            return record | _failed(paths["failed"], str(exc))
+        box_doc = box_document(plan_doc, box, result.problem, paths["box"], paths["plan"])
+        if not box_doc["certified"]:
+            return record | _failed(paths["failed"], f"the box of {key} is not certified")
+        write_json(box_doc, paths["box"])
+    # Trusted only through the replay of its certificate, like every other box file.
+    replanner = Replanner.from_file(paths["box"])
+    names = tuple(job["names"])
+    if not paths["reach"].is_file():
+        found = reach(replanner, names, samples=REACH_SAMPLES, replan_samples=REACH_SAMPLES,
+                      splits=REACH_SPLITS)
+        text = json.dumps(found.as_dict(paths["box"].name), allow_nan=False) + "\n"
+        atomic_write_text(paths["reach"], text, "reach file")
+    reach_doc = json.loads(paths["reach"].read_text())
+    grid = np.asarray(job["grid"], dtype=float).reshape(-1, len(names))
+    covered = cover(replanner, names, grid, reach_doc)
+    lo, hi = _outer(reach_doc)
+    hull = {"lower": lo.min(axis=0).tolist(), "upper": hi.max(axis=0).tolist()}
+    return record | {"status": "box", "x": replanner.x_star.tolist(),
+                     "delta": float(replanner.doc["inflate"]["delta"]),
+                     "covered": covered, "outer_hull": hull,
+                     "seconds": round(time.perf_counter() - start, 3)}
+
+
+def _failed(path: Path, reason: str) -> dict[str, Any]:
+    from motionspec.result import atomic_write_text
+
+    record = {"status": "failed", "reason": " ".join(reason.split())}
+    atomic_write_text(path, json.dumps(record) + "\n", "failed-seed record")
+    return record
+
+
+def _outer(reach_doc: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Per sub-box of the box, a guaranteed outer enclosure of the targets its re-planner
+    accepts: the outputs' enclosure widened by the re-planner's residual tolerance.
+
+    Reach's re-plannable mask is not used: it drops a sub-box whose other equalities
+    provably do not vanish *exactly*, while the re-planner accepts residuals up to
+    RESIDUAL_TOL (a box of delta 0 has no exact re-plannable motion, yet re-plans its seed).
+    """
+    from motionspec.replan import RESIDUAL_TOL
+
+    sub = reach_doc["sub_boxes"]
+    return (np.asarray(sub["outputs_lower"], dtype=float) - RESIDUAL_TOL,
+            np.asarray(sub["outputs_upper"], dtype=float) + RESIDUAL_TOL)
+
+
+def _candidates(points: np.ndarray, reach_doc: dict[str, Any]) -> np.ndarray:
+    """Grid targets inside the outer enclosure of some sub-box (:func:`_outer`): the box
+    re-plans no target outside all of them, so only these are worth a solve."""
+    lo, hi = _outer(reach_doc)
+    out = np.zeros(len(points), dtype=bool)
+    for k in range(0, len(lo), 256):  # chunks bound the (points x sub-boxes) temporaries
+        inside = np.all((points[:, None, :] >= lo[None, k:k + 256]) &
+                        (points[:, None, :] <= hi[None, k:k + 256]), axis=2)
+        out |= inside.any(axis=1)
+    return out
+
+
+def cover(replanner: Any, names: Sequence[str], grid: np.ndarray,
+          reach_doc: dict[str, Any]) -> list[int]:
+    """Indices of the grid targets the box's re-planner re-plans successfully (the other
+    targets at the task's values): each such motion is certified by the box."""
+    covered = []
+    for i in np.flatnonzero(_candidates(grid, reach_doc)):
+        targets = dict(zip(names, grid[i].tolist(), strict=True))
+        if replanner.solve(targets).ok:
+            covered.append(int(i))
+    return covered
+
+
+# ------------------------------------------------------------------------ client side
+
+
+@contextmanager
+def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
+    """A Dask client: of the cluster at ``scheduler``, or of a LocalCluster of ``workers``
+    single-threaded worker processes (the solvers are not thread-parallel)."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SpecError("--scheduler", f"cannot connect to {scheduler} ({exc})",
+                            "start one with `dask scheduler` and `dask worker ADDRESS`, or "
+                            "leave --scheduler out for a local cluster") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+@dataclass
+class _State:
+    """What the build knows: the boxes, the failed seeds and who covers which grid target."""
+
+    grid: np.ndarray
+    boxes: list[dict[str, Any]] = field(default_factory=list)
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    tried: set[int] = field(default_factory=set)  # grid indices already seeded
+    covered_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    def __post_init__(self) -> None:
+        self.covered_by = np.full(len(self.grid), -1, dtype=int)
+
+    def add(self, record: dict[str, Any]) -> None:
+        if record["status"] != "box":
+            self.failed.append(record)
+            return
+        self.boxes.append(record)
+        for i in record["covered"]:
+            if self.covered_by[i] < 0:
+                self.covered_by[i] = len(self.boxes) - 1
+
+    @property
+    def share(self) -> float:
+        return float(np.mean(self.covered_by >= 0)) if len(self.grid) else 0.0
+
+
+def _spread(order: Sequence[int], unit: np.ndarray, count: int, spacing: float) -> list[int]:
+    """Up to ``count`` of ``order`` (best first), each ``spacing`` away from those taken
+    (normalised units); the spacing is halved until enough are found."""
+    picked: list[int] = []
+    while spacing > 1e-9 and len(picked) < count:
+        for i in order:
+            if len(picked) >= count:
+                break
+            if i in picked:
+                continue
+            if all(np.max(np.abs(unit[i] - unit[j])) >= spacing for j in picked):
+                picked.append(i)
+        spacing /= 2
+    return picked
+
+
+def next_seeds(state: _State, unit: np.ndarray, first: int, count: int,
+               step: float) -> list[tuple[int, int | None]]:
+    """The next round's seeds as ``(grid index, box to warm-start from or None)``.
+
+    Without any covered target: ``first`` (the grid target nearest the task's own targets)
+    and the untried targets farthest from the tried ones. Otherwise the untried uncovered
+    targets nearest to a covered one, spread ``SEED_SPACING`` grid steps apart, each
+    warm-started from the box covering its nearest covered neighbour.
+    """
+    open_ = [i for i in range(len(unit)) if state.covered_by[i] < 0 and i not in state.tried]
+    if not open_ or count <= 0:
+        return []
+    covered = np.flatnonzero(state.covered_by >= 0)
+    if not len(covered):
+        anchors = [*state.tried, first]
+        far = {i: min(float(np.max(np.abs(unit[i] - unit[j]))) for j in anchors)
+               for i in open_}
+        order = sorted(open_, key=lambda i: (i != first, -far[i], i))
+        return [(i, None) for i in _spread(order, unit, count, 0.5)]
+    dist = np.max(np.abs(unit[open_][:, None, :] - unit[covered][None, :, :]), axis=2)
+    nearest = dist.argmin(axis=1)
+    rank = {i: (float(dist[k, nearest[k]]), i) for k, i in enumerate(open_)}
+    order = sorted(open_, key=lambda i: rank[i])
+    picks = _spread(order, unit, count, SEED_SPACING * step)
+    where = {i: k for k, i in enumerate(open_)}
+    return [(i, int(state.covered_by[covered[nearest[where[i]]]])) for i in picks]
+
+
+def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
+                workers: int, scheduler: str | None = None, max_boxes: int = 20,
+                seconds: float | None = None, box_seconds: float = 60.0,
+                points: Sequence[int] | None = None, batch: int | None = None,
+                progress: Progress | None = None) -> dict[str, Any]:
+    """Build (or resume) the atlas of ``task_path`` over ``ranges`` into ``folder``.
+
+    Seeds are Dask tasks (:func:`build_seed`) on a LocalCluster of ``workers`` processes or
+    on the cluster at ``scheduler``; ``batch`` seeds per round (default: ``workers``),
+    ``max_boxes`` seeds in all, new rounds only within ``seconds``. Writes and returns the
+    ``atlas.json`` document.
+    """
+    from distributed import as_completed
+
+    from motionspec.inflate import inflate_spec
+    from motionspec.sip.kernels import build_kernels
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
+    say = progress or (lambda _m: None)
+    start = time.perf_counter()
+    task = load_task(task_path)
+    check_ranges(ranges, task.targets)
+    problem = compile_task(task)
+    inflate_spec(problem)  # a task without inflate: is bad input, before any cluster starts
+    say("compiling the task's kernels once, into the kernel cache the workers load from")
+    build_kernels(problem.point_function, task.solver.compile)
+    points = list(points or default_points(ranges))
+    grid = grid_targets(ranges, points)
+    unit = _normalise(grid, ranges)
+    step = 1.0 / max(max(points) - 1, 1)
+    names = [r.name for r in ranges]
+    own = np.array([min(max(task.targets[r.name], r.lower), r.upper) for r in ranges])
+    first = int(np.argmin(np.max(np.abs(unit - _normalise(own[None], ranges)), axis=1)))
+    state = _State(grid)
+    batch = batch or workers
+    rounds = 0
+    cluster_name = scheduler or f"LocalCluster({workers} workers)"
+    say(f"atlas of {task.name} over {', '.join(names)}: {len(grid)} grid targets, "
+        f"on {cluster_name}")
+    doc: dict[str, Any] = {}
+    with _client(workers, scheduler) as client:
+        while len(state.boxes) + len(state.failed) < max_boxes:
+            if seconds is not None and time.perf_counter() - start > seconds:
+                say("time budget spent: no new round")
+                break
+            room = max_boxes - len(state.boxes) - len(state.failed)
+            seeds = next_seeds(state, unit, first, min(batch, room), step)
+            if not seeds:
+                break
+            rounds += 1
+            jobs = []
+            for i, source in seeds:
+                state.tried.add(i)
+                target = {n: float(v) for n, v in zip(names, grid[i], strict=True)}
+                jobs.append({
+                    "task": str(Path(task_path).resolve()), "folder": str(folder.resolve()),
+                    "key": seed_key(task.sha256, target), "seed": target,
+                    "initial": None if source is None else state.boxes[source]["x"],
+                    "box_seconds": box_seconds, "names": names, "grid": grid.tolist()})
+            # key=: one task per seed in the scheduler, even if submitted twice; retries=: a
+            # task that raised runs again (one whose worker died is rescheduled anyway).
+            futures = {client.submit(build_seed, job, key=f"motionspec-seed-{job['key']}",
+                                     retries=RETRIES, pure=False): k
+                       for k, job in enumerate(jobs)}
+            records: list[dict[str, Any] | None] = [None] * len(jobs)
+            seen = set(np.flatnonzero(state.covered_by >= 0).tolist())
+            done = len(state.boxes) + len(state.failed)
+            for future in as_completed(futures):
+                try:
+                    record = records[futures[future]] = future.result()
+                except MotionspecError:
+                    raise
+                except Exception as exc:  # retries spent, or a task that killed workers
+                    raise SolveError(f"seed {jobs[futures[future]]['key']} of the atlas "
+                                     f"failed on the cluster: {type(exc).__name__}: "
+                                     f"{' '.join(str(exc).split())}") from None
+                done += 1
+                seen.update(record.get("covered", ()))
+                what = ("resumed" if record["resumed"] else "built") \
+                    if record["status"] == "box" else "failed"
+                say(f"round {rounds}: seed {record['key']} {what}; {done} seeds done, "
+                    f"coverage {len(seen) / len(grid):.1%}")
+            for record in records:  # merged in seed order: the same atlas whoever finished
+                assert record is not None
+                state.add(record)
+            doc = atlas_document(task, task_path, ranges, points, state, folder, {
+                "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
+                "batch": batch, "workers": workers, "scheduler": scheduler,
+                "rounds": rounds, "elapsed": round(time.perf_counter() - start, 3)})
+            write_atlas(doc, folder / "atlas.json")
+            say(f"{len(state.boxes)} boxes, {len(state.failed)} failed seeds, coverage "
+                f"{state.share:.1%} of {len(grid)} grid targets")
+    if not doc:
+        doc = atlas_document(task, task_path, ranges, points, state, folder, {
+            "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
+            "batch": batch, "workers": workers, "scheduler": scheduler, "rounds": rounds,
+            "elapsed": round(time.perf_counter() - start, 3)})
+        write_atlas(doc, folder / "atlas.json")
+    return doc
+
+
+def check_ranges(ranges: Sequence[TargetRange], targets: Mapping[str, float]) -> None:
+    """Every range names a target of the task, once, with finite LO <= HI."""
+    if not ranges:
+        raise SpecError("--range", "no range given", "e.g. --range ball.x=-1cm..1.7cm")
+    seen: set[str] = set()
+    for r in ranges:
+        if r.name not in targets:
+            raise SpecError("--range", f"unknown target {r.name!r}",
+                            f"valid targets: {', '.join(sorted(targets))}")
+        if r.name in seen:
+            raise SpecError("--range", f"{r.name} is given twice", "give each range once")
+        seen.add(r.name)
+        if not (math.isfinite(r.lower) and math.isfinite(r.upper)):
+            raise SpecError(f"--range {r.name}", "the bounds must be finite", "e.g. 1cm..2cm")
+        if r.lower > r.upper:
+            raise SpecError(f"--range {r.name}", f"LO {r.lower:g} is above HI {r.upper:g}",
+                            "write LO..HI with LO <= HI")
+
+
+def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
+                   points: Sequence[int], state: _State, folder: Path,
+                   build: dict[str, Any]) -> dict[str, Any]:
+    """The ``atlas.json`` document (``schemas/atlas.schema.json``)."""
+    from motionspec.result import _relative
+
+    def rel(key: str, kind: str) -> str:
+        return f"boxes/{key}.{kind}.json"
+
+    holes = state.grid[state.covered_by < 0]
+    return {
+        "format": FORMAT,
+        "kind": "atlas",
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "motionspec_version": __version__,
+        "task": {"name": task.name, "file": _relative(Path(task_path), folder),
+                 "sha256": task.sha256},
+        "ranges": [{"name": r.name, "lower": r.lower, "upper": r.upper,
+                    "points": int(n)} for r, n in zip(ranges, points, strict=True)],
+        "boxes": [{"key": b["key"], "seed": b["seed"], "box_file": rel(b["key"], "box"),
+                   "reach_file": rel(b["key"], "reach"), "plan_file": rel(b["key"], "plan"),
+                   "delta": b["delta"], "covered": b["covered"],
+                   "outer_hull": b["outer_hull"], "resumed": b["resumed"]}
+                  for b in state.boxes],
+        "failed": [{"key": f["key"], "seed": f["seed"], "reason": f["reason"]}
+                   for f in state.failed],
+        "coverage": {
+            "share": state.share,
+            "covered": int(np.sum(state.covered_by >= 0)),
+            "grid_targets": len(state.grid),
+            "meaning": "share of the grid targets over the ranges that some box's "
+                       "Replanner (its certificate replayed) re-planned successfully: "
+                       "every such motion is certified by its box",
+        },
+        "holes": holes.tolist(),
+        "build": build,
+    }
+
+
+def write_atlas(doc: dict[str, Any], path: Path) -> None:
+    """Validate against ``schemas/atlas.schema.json``, then write atomically."""
+    from motionspec.result import atomic_write_text
+
+    _validate(doc, str(path))
+    atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n", "atlas file")
+
+
+def _validate(doc: Any, where: str) -> None:
+    from motionspec.spec.loader import rephrase_schema_error
+    from motionspec.spec.schemas import load_schema
+    from motionspec.spec.yaml_io import format_path
+
+    error = jsonschema.exceptions.best_match(
+        jsonschema.Draft202012Validator(load_schema("atlas")).iter_errors(doc))
+    if error is not None:
+        path, problem, _ = rephrase_schema_error(error, "atlas")
+        raise SpecError(Origin(where, None, format_path(path) or "(top level)"), problem,
+                        "rebuild it with motionspec atlas")
+
+
+# ------------------------------------------------------------------------ re-planning
+
+
+class AtlasUnreachable(UnreachableError):
+    """No box of the atlas re-plans the targets (exit code 3); ``nearest`` is the nearest
+    covered grid target, if any."""
+
+    def __init__(self, message: str, nearest: dict[str, float] | None) -> None:
+        super().__init__(message)
+        self.nearest = nearest
+
+
+@dataclass
+class AtlasSolution:
+    """A re-plan from an atlas: the box that reached the targets and its solution."""
+
+    key: str
+    box_file: Path
+    replanner: Any  # motionspec.replan.Replanner
+    solution: Any  # motionspec.replan.Solution
+    tried: int  # boxes tried, this one included
+
+
+class Atlas:
+    """An atlas folder (``motionspec atlas``), re-planned from with :meth:`solve`.
+
+    The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
+    :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
+    and kept. Boxes are tried nearest first: by distance from the targets to the box's
+    covered grid targets and re-plannable samples, skipping a box whose guaranteed outer
+    hull (:func:`_outer`) excludes them (when the other targets are the task's).
+    """
+
+    def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
+                 equalities: Sequence[str] | None = None) -> None:
+        from scipy.spatial import cKDTree
+
+        self.folder = folder
+        self.doc = doc
+        self.task = task
+        self.equalities = tuple(equalities) if equalities else None
+        self.ranges = [TargetRange(r["name"], r["lower"], r["upper"]) for r in doc["ranges"]]
+        self.names = tuple(r.name for r in self.ranges)
+        self.default_targets: dict[str, float] = dict(task.targets)
+        self.grid = grid_targets(self.ranges, [r["points"] for r in doc["ranges"]])
+        self.boxes = doc["boxes"]
+        self.hulls = [(np.asarray(b["outer_hull"]["lower"]),
+                       np.asarray(b["outer_hull"]["upper"])) for b in self.boxes]
+        points, owner = [], []
+        covered = np.zeros(len(self.grid), dtype=bool)
+        for k, b in enumerate(self.boxes):
+            idx = np.asarray(b["covered"], dtype=int)
+            if idx.size and (idx.min() < 0 or idx.max() >= len(self.grid)):
+                raise SpecError(Origin(str(folder / "atlas.json"), None,
+                                       f"boxes[{k}].covered"), "indexes outside the grid",
+                                "rebuild it with motionspec atlas")
+            covered[idx] = True
+            points.append(self.grid[idx])
+            owner += [k] * len(idx)
+            for pt in self._reach_samples(b):
+                points.append(pt[None])
+                owner.append(k)
+        self.covered = self.grid[covered]
+        pts = np.vstack(points) if points else np.zeros((0, len(self.names)))
+        self._owner = np.asarray(owner, dtype=int)
+        self._tree = cKDTree(_normalise(pts, self.ranges)) if len(pts) else None
+        self._replanners: dict[int, Any] = {}
+        self._lock = threading.Lock()
+
+    def _reach_samples(self, box: dict[str, Any]) -> np.ndarray:
+        path = self.folder / box["reach_file"]
+        if not path.is_file():
+            return np.zeros((0, len(self.names)))
+        samples = json.loads(path.read_text())["replannable"]["samples"]
+        return np.asarray(samples, dtype=float).reshape(-1, len(self.names))
+
+    @classmethod
+    def from_dir(cls, folder: str | Path, equalities: Sequence[str] | None = None) -> Atlas:
+        """Read ``folder/atlas.json`` (checked against its schema) and the task it names
+        (checked against the SHA-256 it recorded); no box is opened yet."""
+        from motionspec.result import load_json_file
+        from motionspec.spec import load_task
+
+        folder = Path(folder)
+        path = folder / "atlas.json"
+        if not path.is_file():
+            raise SpecError(str(folder), "holds no atlas.json",
+                            "build one with motionspec atlas TASK --range ... -o DIR")
+        doc = load_json_file(path, "atlas file", "rebuild it with motionspec atlas")
+        _validate(doc, str(path))
+        task_file = (folder / doc["task"]["file"]).resolve()
+        if not task_file.is_file():
+            raise SpecError(Origin(str(path), None, "task.file"), f"{task_file} not found",
+                            "keep the task file where the atlas was built")
+        if hashlib.sha256(task_file.read_bytes()).hexdigest() != doc["task"]["sha256"]:
+            raise SpecError(Origin(str(path), None, "task.file"),
+                            f"{task_file} changed since the atlas was built",
+                            "rebuild the atlas")
+        return cls(folder, doc, load_task(task_file), equalities)
+
+    def replanner(self, k: int) -> Any:
+        """The re-planner of box ``k``, built (certificate replayed) on first use."""
+        from motionspec.replan import Replanner
+
+        with self._lock:  # one build at a time: building CasADi graphs is not thread-safe
+            if k not in self._replanners:
+                self._replanners[k] = Replanner.from_file(
+                    self.folder / self.boxes[k]["box_file"], equalities=self.equalities)
+            return self._replanners[k]
+
+    def full_targets(self, targets: Mapping[str, float]) -> dict[str, float]:
+        """``targets`` completed with the task's own values; unknown names are errors."""
+        for name in targets:
+            if name not in self.default_targets:
+                raise SpecError("--set", f"unknown target {name!r}",
+                                f"valid targets: {', '.join(sorted(self.default_targets))}")
+        return self.default_targets | {k: float(v) for k, v in targets.items()}
+
+    def order(self, targets: Mapping[str, float]) -> list[int]:
+        """Boxes to try for ``targets``, nearest first (see the class docstring)."""
+        full = self.full_targets(targets)
+        point = np.array([full[n] for n in self.names])
+        # The hulls are of the ranges' targets with the others at the task's values.
+        others_default = all(full[n] == v for n, v in self.default_targets.items()
+                             if n not in self.names)
+        order: list[int] = []
+        if self._tree is not None:
+            k = min(len(self._owner), 64)
+            _, hits = self._tree.query(_normalise(point[None], self.ranges)[0], k=k)
+            for h in np.atleast_1d(hits):
+                b = int(self._owner[h])
+                if b not in order:
+                    order.append(b)
+        order += [b for b in range(len(self.boxes)) if b not in order]
+        if not others_default:
+            return order
+        return [b for b in order
+                if np.all(point >= self.hulls[b][0]) and np.all(point <= self.hulls[b][1])]
+
+    def nearest_covered(self, targets: Mapping[str, float]) -> dict[str, float] | None:
+        """The covered grid target nearest to ``targets`` (range units normalised)."""
+        if not len(self.covered):
+            return None
+        full = self.full_targets(targets)
+        point = _normalise(np.array([[full[n] for n in self.names]]), self.ranges)
+        k = int(np.argmin(np.linalg.norm(_normalise(self.covered, self.ranges) - point,
+                                         axis=1)))
+        return dict(zip(self.names, self.covered[k].tolist(), strict=True))
+
+    def solve(self, targets: Mapping[str, float]) -> AtlasSolution:
+        """Re-plan to ``targets`` from the first box (nearest first) that reaches them;
+        :class:`AtlasUnreachable` (exit 3) naming the nearest covered target otherwise."""
+        full = self.full_targets(targets)
+        tried = 0
+        for k in self.order(full):
+            tried += 1
+            sol = self.replanner(k).solve(full)
+            if sol.ok:
+                return AtlasSolution(self.boxes[k]["key"], self.folder /
+                                     self.boxes[k]["box_file"], self.replanner(k), sol, tried)
+        asked = ", ".join(f"{n} = {full[n]:.4g}" for n in self.names)
+        near = self.nearest_covered(full)
+        tail = ("; nearest covered: " + ", ".join(f"{n} = {v:.4g}" for n, v in near.items())
+                if near else "; the atlas covers no target")
+        raise AtlasUnreachable(f"{self.folder}: {asked} is not reachable: no box of the "
+                               f"atlas re-plans it ({tried} of {len(self.boxes)} tried, the "
+                               f"others' outer hulls exclude it){tail} (SI units)", near)
+
+
+# ------------------------------------------------------------------------ show
+
+
+def coverage_figure(atlas: Atlas) -> Any:
+    """The coverage map over the first two ranges (the seed's figure 11, whole atlas):
+    covered grid targets by box, holes, seeds and each box's re-plannable samples."""
+    import matplotlib.pyplot as plt
+
+    names = atlas.names
+    two = len(names) > 1
+    scale = [100.0 if atlas.task.target_kinds.get(n, "length") == "length" else
+             (180 / math.pi if atlas.task.target_kinds.get(n) == "angle" else 1.0)
+             for n in names]
+    units = ["cm" if s == 100.0 else ("deg" if s != 1.0 else "SI") for s in scale]
+
+    def xy(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        points = np.asarray(points, dtype=float).reshape(-1, len(names))
+        return (scale[0] * points[:, 0],
+                scale[1] * points[:, 1] if two else np.zeros(len(points)))
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    holes = np.asarray(atlas.doc["holes"], dtype=float)
+    if holes.size:
+        ax.scatter(*xy(holes), s=6, marker="x", color="0.6", label=f"holes: {len(holes)}")
+    for k, b in enumerate(atlas.boxes):
+        color = f"C{k % 10}"
+        ax.scatter(*xy(atlas._reach_samples(b)), s=2, color=color, alpha=0.25)
+        if b["covered"]:
+            ax.scatter(*xy(atlas.grid[b["covered"]]), s=10, color=color,
+                       label="covered grid targets (colour: box)" if k == 0 else None)
+        ax.scatter(*xy(np.array([[b["seed"][n] for n in names]])), s=60, marker="*",
+                   color=color, ec="k", lw=0.5, label="seeds" if k == 0 else None)
+    cov = atlas.doc["coverage"]
+    ax.set_title(f"atlas of {atlas.doc['task']['name']}: {len(atlas.boxes)} boxes, coverage "
+                 f"{100 * cov['share']:.1f} % of {cov['grid_targets']} grid targets")
+    ax.set_xlabel(f"{names[0]} ({units[0]})")
+    ax.set_ylabel(f"{names[1]} ({units[1]})" if two else "")
+    lo, hi = xy(np.array([[r.lower for r in atlas.ranges], [r.upper for r in atlas.ranges]]))
+    ax.add_patch(plt.Rectangle((lo[0], hi[0]), lo[1] - lo[0], (hi[1] - hi[0]) if two else 0,
+                               fill=False, ec="k", lw=0.8, label="range"))
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def show_atlas(folder: str | Path, figures: str | Path | None = None,
+               html: str | Path | None = None) -> list[Path]:
+    """Draw the atlas's coverage map into ``figures`` (coverage.png, .svg) and/or a
+    self-contained HTML page; written all or none, like :func:`motionspec.show.show`."""
+    import base64
+
+    from motionspec.result import atomic_write_files
+    from motionspec.show.figures import close, figure_files, png_bytes
+
+    atlas = Atlas.from_dir(folder)
+    figs = {"coverage": coverage_figure(atlas)}
+    try:
+        files: dict[Path, bytes] = {}
+        if figures is not None:
+            files |= figure_files(figs, Path(figures))
+        if html is not None:
+            png = base64.b64encode(png_bytes(figs["coverage"])).decode()
+            cov = atlas.doc["coverage"]
+            rows = "".join(f"<tr><td>{b['key']}</td><td>{len(b['covered'])}</td>"
+                           f"<td>{b['delta']:.4g}</td></tr>" for b in atlas.boxes)
+            page = (f"<!doctype html><html><head><meta charset='utf-8'><title>atlas "
+                    f"{atlas.doc['task']['name']}</title></head><body><h1>atlas of "
+                    f"{atlas.doc['task']['name']}</h1><p>coverage {100 * cov['share']:.1f} % "
+                    f"({cov['covered']} of {cov['grid_targets']} grid targets re-planned by "
+                    f"a box whose certificate was replayed)</p><img alt='coverage' "
+                    f"src='data:image/png;base64,{png}'><table><tr><th>box</th><th>grid "
+                    f"targets covered</th><th>delta</th></tr>{rows}</table></body></html>\n")
+            files[Path(html)] = page.encode("utf-8")
+        atomic_write_files(files, "figures and report")
+        return list(files)
+    finally:
+        close(figs)
+
+
+__all__ = ["Atlas", "AtlasSolution", "AtlasUnreachable", "TargetRange",
+           "build_atlas", "build_seed", "cover", "grid_targets", "seed_key", "show_atlas"]

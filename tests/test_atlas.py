@@ -1,0 +1,233 @@
+"""``motionspec atlas``: a small atlas of the kick built on Dask, resumed on a scheduler and
+workers started here on 127.0.0.1, re-planned from inside and outside its coverage, drawn;
+bad ``--range`` values refused before anything is written.
+
+The atlas is tiny on purpose (a 1 mm x 0.2 mm range, two seeds, a one-second inflation
+budget: boxes of delta 0, each its seed's certified motion) so that CI on a 2-core machine
+builds it in a minute or two; what is checked is the machinery (tasks, files, resume, index,
+re-planning through the box's replayed certificate), not the size of the boxes.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from motionspec.atlas import (
+    Atlas,
+    TargetRange,
+    _State,
+    grid_targets,
+    next_seeds,
+    seed_key,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+KICK = ROOT / "tasks" / "hoap3_kick.yaml"
+RANGES = ["--range", "ball.x=0.95cm..1.05cm", "--range", "ball.height=2.98cm..3cm"]
+SMALL = ["--max-boxes", "2", "--box-seconds", "1", "--grid", "3"]
+TIMEOUT = 600  # s, per command: a loaded 2-core machine builds a box in about a minute
+
+
+def _motionspec(*args: str, timeout: float = TIMEOUT) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "motionspec", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT, check=False)
+
+
+def _error_lines(run: subprocess.CompletedProcess[str]) -> list[str]:
+    # Worker processes may log CasADi warnings on stderr; the error is motionspec's line.
+    return [line for line in run.stderr.splitlines() if line.startswith("error:")]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict, str]:
+    """The atlas built once on a LocalCluster of two workers: (folder, atlas.json, stdout)."""
+    folder = tmp_path_factory.mktemp("atlas") / "kick"
+    run = _motionspec("atlas", str(KICK), *RANGES, *SMALL, "--workers", "2", "-o", str(folder))
+    assert run.returncode == 0, run.stderr[-2000:]
+    return folder, json.loads((folder / "atlas.json").read_text()), run.stdout
+
+
+def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
+    folder, doc, stdout = built
+    schema = json.loads((ROOT / "schemas" / "atlas.schema.json").read_text())
+    jsonschema.validate(doc, schema)
+    assert len(doc["boxes"]) + len(doc["failed"]) == 2
+    assert doc["boxes"], doc["failed"]
+    grid = grid_targets([TargetRange(r["name"], r["lower"], r["upper"]) for r in doc["ranges"]],
+                        [r["points"] for r in doc["ranges"]])
+    assert len(grid) == doc["coverage"]["grid_targets"] == 9
+    covered = {i for b in doc["boxes"] for i in b["covered"]}
+    assert doc["coverage"]["covered"] == len(covered)
+    assert doc["coverage"]["share"] == pytest.approx(len(covered) / len(grid))
+    assert len(doc["holes"]) == len(grid) - len(covered)
+    sha = doc["task"]["sha256"]
+    for box in doc["boxes"]:
+        assert box["key"] == seed_key(sha, box["seed"])
+        for name in ("box_file", "reach_file", "plan_file"):
+            assert (folder / box[name]).is_file()
+        # A box re-plans its own seed (X* reaches it), and the seed is a grid target.
+        seed = np.array([box["seed"][r["name"]] for r in doc["ranges"]])
+        index = int(np.argmin(np.abs(grid - seed).sum(axis=1)))
+        assert index in box["covered"]
+    assert not list(folder.rglob(".*"))  # atomic writes leave no temporary file
+    assert f"{100 * doc['coverage']['share']:.1f} %" in stdout
+
+
+def test_covered_targets_replan_in_process(built: tuple[Path, dict, str]) -> None:
+    folder, doc, _ = built
+    atlas = Atlas.from_dir(folder)
+    for target in atlas.covered:
+        found = atlas.solve(dict(zip(atlas.names, target.tolist(), strict=True)))
+        assert found.solution.ok and found.solution.in_box
+        assert found.replanner.recheck is not None  # trusted through the replay only
+    # Replanners are built once per box and kept.
+    assert len(atlas._replanners) <= len(doc["boxes"])
+
+
+def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
+    folder, doc, _ = built
+    target = doc["boxes"][0]["seed"]
+    out = tmp_path / "replanned.json"
+    sets = [f"--set={n}={v!r}" for n, v in target.items()]
+    run = _motionspec("replan", str(folder), *sets, "-o", str(out))
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["kind"] == "replan" and result["certified"] is True
+    assert result["certificate"]["by"] == "box"
+    assert result["task"]["targets"]["ball.x"] == pytest.approx(target["ball.x"], abs=1e-12)
+    # The certificate names a box file of the atlas, which verify replays.
+    assert (out.parent / result["certificate"]["box_file"]).resolve().parent == \
+        (folder / "boxes").resolve()
+    check = _motionspec("verify", str(out), "--samples", "5000", "--box-motions", "0")
+    assert check.returncode == 0, check.stdout[-2000:] + check.stderr[-2000:]
+    assert "certified: true" in check.stdout
+
+
+def test_replan_outside_exits_3(built: tuple[Path, dict, str], tmp_path: Path) -> None:
+    folder, _, _ = built
+    out = tmp_path / "replanned.json"
+    run = _motionspec("replan", str(folder), "--set", "ball.x=1.6cm", "-o", str(out))
+    assert run.returncode == 3, run.stderr[-2000:]
+    errors = _error_lines(run)
+    assert len(errors) == 1 and "nearest covered: ball.x = " in errors[0]
+    assert not out.exists()
+
+
+def test_show_draws_the_coverage_map(built: tuple[Path, dict, str], tmp_path: Path) -> None:
+    folder, _, _ = built
+    run = _motionspec("show", str(folder), "-o", str(tmp_path / "figs"), "--html",
+                      str(tmp_path / "atlas.html"))
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (tmp_path / "figs" / "coverage.png").stat().st_size > 1000
+    assert "data:image/png;base64," in (tmp_path / "atlas.html").read_text()
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    proc.terminate()
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=20)
+
+
+def test_resume_on_a_scheduler(built: tuple[Path, dict, str]) -> None:
+    """An interrupted build (atlas.json gone, one box without its reach file, as if killed
+    between the two writes) resumed on `dask scheduler` / `dask worker` on 127.0.0.1:
+    finished boxes are skipped (their files untouched), the atlas comes out the same."""
+    source, first, _ = built
+    folder = source.parent / "resumed"  # beside it: the files' relative paths stay valid
+    subprocess.run(["cp", "-r", str(source), str(folder)], check=True)
+    (folder / "atlas.json").unlink()
+    (folder / first["boxes"][0]["reach_file"]).unlink()
+    boxes = {p: p.stat().st_mtime_ns for p in (folder / "boxes").glob("*.box.json")}
+    dask = Path(sys.executable).with_name("dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port",
+                                  str(port), "--no-dashboard"], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        worker = subprocess.Popen([str(dask), "worker", address, "--nworkers", "2",
+                                   "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # the scheduler listens once it is up
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        run = _motionspec("atlas", str(KICK), *RANGES, *SMALL, "--scheduler", address,
+                          "-o", str(folder))
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                _stop(proc)
+    assert run.returncode == 0, run.stderr[-2000:]
+    doc = json.loads((folder / "atlas.json").read_text())
+    assert all(b["resumed"] for b in doc["boxes"])
+    assert {p: p.stat().st_mtime_ns for p in (folder / "boxes").glob("*.box.json")} == boxes
+    assert (folder / first["boxes"][0]["reach_file"]).is_file()
+    assert [(b["key"], b["covered"]) for b in doc["boxes"]] == \
+        [(b["key"], b["covered"]) for b in first["boxes"]]
+    assert doc["coverage"] == first["coverage"]
+    assert doc["build"]["scheduler"] == address
+
+
+@pytest.mark.parametrize(("value", "says"), [
+    ("ball.z=1cm..2cm", "unknown target 'ball.z'; valid targets: ball.height, ball.x"),
+    ("ball.x=2cm..1cm", "is above HI"),
+    ("ball.x=1deg..2deg", "angle unit"),
+    ("ball.x=nan..1cm", "not a finite number"),
+    ("ball.x=1cm", "is not NAME=LO..HI"),
+])
+def test_bad_range(value: str, says: str, tmp_path: Path) -> None:
+    out = tmp_path / "atlas"
+    run = _motionspec("atlas", str(KICK), "--range", value, "-o", str(out), timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and says in run.stderr, run.stderr
+    assert not out.exists()
+
+
+def test_seeds_follow_the_coverage() -> None:
+    """Without coverage: the task's own target first, then far targets; with coverage: the
+    uncovered targets nearest the covered ones, warm-started from the box covering them."""
+    ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
+    grid = grid_targets(ranges, [11, 11])
+    state = _State(grid)
+    first = 60  # (0.5, 0.5)
+    seeds = next_seeds(state, grid, first, 2, 0.1)
+    assert seeds[0] == (first, None) and seeds[1][1] is None
+    assert np.max(np.abs(grid[seeds[1][0]] - grid[first])) >= 0.5
+    state.tried.update(i for i, _ in seeds)
+    state.add({"status": "box", "covered": [first, first + 1], "key": "k", "seed": {}})
+    seeds = next_seeds(state, grid, first, 2, 0.1)
+    assert all(source == 0 for _, source in seeds)
+    near = [float(np.max(np.abs(grid[i] - grid[[first, first + 1]]), axis=1).min())
+            for i, _ in seeds]
+    assert near[0] == pytest.approx(0.1)  # a grid neighbour of the covered targets
+    assert seeds == next_seeds(state, grid, first, 2, 0.1)  # deterministic
+
+
+def test_seed_keys() -> None:
+    a = seed_key("0" * 64, {"ball.x": 0.01, "ball.height": 0.03})
+    assert a == seed_key("0" * 64, {"ball.height": 0.03, "ball.x": 0.01})
+    assert a != seed_key("0" * 64, {"ball.x": 0.01, "ball.height": 0.0300001})
+    assert a != seed_key("1" * 64, {"ball.x": 0.01, "ball.height": 0.03})
