@@ -396,13 +396,13 @@ def _samples_within(duration: float, rate: float) -> int:
 _PLAIN_NUMBER = r"\s*[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\s*"
 
 
-def _target_value(name: str, text: str, kinds: dict[str, str]) -> float:
+def _target_value(name: str, text: str, kinds: dict[str, str], flag: str = "--set") -> float:
     """A target's new value from the command line: SI, or with a unit of the target's kind."""
     import re
 
     from motionspec.spec import parse_quantity, parse_quantity_any
 
-    where = f"--set {name}"
+    where = f"{flag} {name}"
     if re.fullmatch(_PLAIN_NUMBER, text):
         # parse_quantity refuses a unit-less *string* (a YAML "3" is a typo for 3 cm);
         # on the command line a bare number is SI, as the help says.
@@ -412,9 +412,10 @@ def _target_value(name: str, text: str, kinds: dict[str, str]) -> float:
     return parse_quantity_any(text, where)[0]
 
 
-def _parse_sets(items: list[str], replanner) -> dict[str, float]:
-    """``--set NAME=VALUE`` options -> {name: SI value}; names checked before values."""
-    kinds = replanner.problem.task.target_kinds
+def _parse_sets(items: list[str], kinds: dict[str, str],
+                valid: dict[str, float]) -> dict[str, float]:
+    """``--set NAME=VALUE`` options -> {name: SI value}; names (of ``valid``, the task's
+    targets) checked before values."""
     out: dict[str, float] = {}
     for item in items:
         name, eq, text = item.partition("=")
@@ -422,9 +423,9 @@ def _parse_sets(items: list[str], replanner) -> dict[str, float]:
         if not eq or not name or not text.strip():
             raise SpecError("--set", f"{item!r} is not NAME=VALUE",
                             "e.g. --set ball.x=1.5cm or --set ball.x=0.015")
-        if name not in replanner.default_targets:
+        if name not in valid:
             raise SpecError("--set", f"unknown target {name!r}",
-                            f"valid targets: {', '.join(sorted(replanner.default_targets))}")
+                            f"valid targets: {', '.join(sorted(valid))}")
         if name in out:
             raise SpecError("--set", f"{name} is set twice", "set each target once")
         out[name] = _target_value(name, text.strip(), kinds)
@@ -437,7 +438,8 @@ def _names(csv_names: str | None) -> list[str] | None:
 
 @app.command()
 def replan(
-    box: Annotated[Path, typer.Argument(help="certified box JSON (motionspec inflate)")],
+    box: Annotated[Path, typer.Argument(help="certified box JSON (motionspec inflate), or an "
+                                             "atlas folder (motionspec atlas)")],
     sets: Annotated[list[str] | None, typer.Option(
         "--set", help="NAME=VALUE: a target's new value, SI or with a unit (1.5cm); "
                       "repeat for several")] = None,
@@ -465,12 +467,18 @@ def replan(
 
     with _errors():
         out = _output_path(output)
-        doc = read_json(box)
-        start = time.perf_counter()
-        replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
-        build = time.perf_counter() - start
-        requested = _parse_sets(sets or [], replanner)
-        sol = replanner.replan(requested, closest=closest)
+        if box.is_dir():  # an atlas: re-planned in the box that reaches the targets
+            replanner, sol, requested, build = _replan_atlas(box, sets or [], closest,
+                                                             _names(equalities), quiet)
+            doc, box = replanner.doc, replanner.source
+        else:
+            doc = read_json(box)
+            start = time.perf_counter()
+            replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
+            build = time.perf_counter() - start
+            requested = _parse_sets(sets or [], replanner.problem.task.target_kinds,
+                                    replanner.default_targets)
+            sol = replanner.replan(requested, closest=closest)
         if not sol.ok:
             from motionspec.errors import SolveError
 
@@ -598,9 +606,128 @@ def reach(
     _out.print(f"wrote {out}")
 
 
+def _parse_range(item: str, kinds: dict[str, str], valid: dict[str, float]):
+    """``--range NAME=LO..HI`` -> :class:`motionspec.atlas.TargetRange` (SI), names first."""
+    import math
+
+    from motionspec.atlas import TargetRange
+
+    name, eq, text = item.partition("=")
+    name = name.strip()
+    lo_text, dots, hi_text = text.partition("..")
+    if not eq or not name or not dots or not lo_text.strip() or not hi_text.strip():
+        raise SpecError("--range", f"{item!r} is not NAME=LO..HI",
+                        "e.g. --range ball.x=-1cm..1.7cm")
+    if name not in valid:
+        raise SpecError("--range", f"unknown target {name!r}",
+                        f"valid targets: {', '.join(sorted(valid))}")
+    lo, hi = (_target_value(name, t.strip(), kinds, "--range") for t in (lo_text, hi_text))
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise SpecError(f"--range {name}", "the bounds must be finite", "e.g. 1cm..2cm")
+    if lo > hi:
+        raise SpecError(f"--range {name}", f"LO {lo:g} is above HI {hi:g}",
+                        "write LO..HI with LO <= HI")
+    return TargetRange(name, lo, hi)
+
+
+@app.command()
+def atlas(
+    task: Annotated[Path, typer.Argument(help="task YAML file (with an inflate: section)")],
+    ranges: Annotated[list[str], typer.Option(
+        "--range", help="NAME=LO..HI: a target's range, SI or with units (ball.x=-1cm..1.7cm); "
+                        "repeat for several")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="atlas folder to write "
+                                         "(re-running the same command resumes it)")],
+    max_boxes: Annotated[int, typer.Option(help="most seeds (boxes) in the atlas", min=1,
+                                           max=100_000)] = 20,
+    seconds: Annotated[float | None, typer.Option(
+        help="time budget: no new round of seeds after this many seconds", min=1.0)] = None,
+    box_seconds: Annotated[float, typer.Option(
+        help="each box's inflation budget (the task's inflate: seconds)", min=1.0)] = 60.0,
+    workers: Annotated[int | None, typer.Option(
+        help="worker processes of the local Dask cluster (default: one per core)", min=1,
+        max=1024)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="address of an existing Dask scheduler (tcp://HOST:PORT) instead of a local "
+             "cluster")] = None,
+    grid: Annotated[int | None, typer.Option(
+        help="grid targets per range for the coverage (default: about 1,000 in all)", min=2,
+        max=10_000)] = None,
+    batch: Annotated[int | None, typer.Option(
+        help="seeds per round (default: the number of workers)", min=1, max=10_000)] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Cover a range of targets with certified boxes (plan, certify, inflate, reach per
+    seed, as Dask tasks), adding seeds where holes remain; writes DIR/atlas.json.
+
+    The coverage is the share of a grid of targets over the ranges that some box's
+    re-planner (its certificate replayed) re-plans: each such motion is certified.
+    """
+    from motionspec.atlas import build_atlas, check_ranges
+    from motionspec.spec import load_task
+
+    with _errors():
+        folder = _output_folder(output)
+        spec = load_task(task)
+        parsed = [_parse_range(item, spec.target_kinds, spec.targets) for item in ranges]
+        check_ranges(parsed, spec.targets)
+        n_workers = workers or os.cpu_count() or 1
+        points = None
+        if grid is not None:
+            points = [grid if r.upper > r.lower else 1 for r in parsed]
+        with _progress(quiet) as say:
+            doc = build_atlas(task, parsed, folder, workers=n_workers, scheduler=scheduler,
+                              max_boxes=max_boxes, seconds=seconds, box_seconds=box_seconds,
+                              points=points, batch=batch, progress=say)
+        if not doc["boxes"]:
+            from motionspec.errors import SolveError
+
+            first = doc["failed"][0]["reason"] if doc["failed"] else "none tried"
+            raise SolveError(f"{task}: no seed gave a certified box "
+                             f"({len(doc['failed'])} failed; first: {first})")
+    if quiet:
+        return
+    cov = doc["coverage"]
+    resumed = sum(b["resumed"] for b in doc["boxes"])
+    _out.print(f"[bold]atlas[/] of {doc['task']['name']}: {len(doc['boxes'])} boxes "
+               f"({resumed} resumed), {len(doc['failed'])} failed seeds, "
+               f"{doc['build']['rounds']} rounds, {doc['build']['elapsed']:.1f} s")
+    _out.print(f"coverage: {100 * cov['share']:.1f} % ({cov['covered']} of "
+               f"{cov['grid_targets']} grid targets re-planned by a box whose certificate "
+               f"was replayed); {len(doc['holes'])} holes")
+    for hole in doc["holes"][:5]:
+        _out.print("  hole: " + ", ".join(f"{r['name']} = {v:.4g}"
+                                          for r, v in zip(doc["ranges"], hole, strict=True)))
+    _out.print(f"wrote {folder / 'atlas.json'}")
+
+
+def _replan_atlas(folder: Path, items: list[str], closest: bool,
+                  equalities: list[str] | None, quiet: bool):
+    """Re-plan from an atlas folder: ``(replanner, solution, requested, build seconds)``."""
+    import time
+
+    from motionspec.atlas import Atlas, AtlasUnreachable
+
+    start = time.perf_counter()
+    atlas = Atlas.from_dir(folder, equalities)
+    requested = _parse_sets(items, atlas.task.target_kinds, atlas.default_targets)
+    try:
+        found = atlas.solve(requested)
+    except AtlasUnreachable as exc:
+        if not closest or exc.nearest is None:
+            raise
+        found = atlas.solve(exc.nearest)
+    if not quiet:
+        _err.print(f"atlas {folder}: box {found.key} ({found.box_file.name}) re-plans the "
+                   f"targets; {found.tried} box(es) tried")
+    return (found.replanner, found.solution, requested,
+            time.perf_counter() - start - found.solution.seconds)
+
+
 @app.command()
 def show(
-    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan), or an "
+                                                "atlas folder (its coverage map)")],
     output: Annotated[Path | None, typer.Option(
         "-o", "--output", help="folder for the figures (PNG and SVG)")] = None,
     html: Annotated[Path | None, typer.Option(
@@ -620,7 +747,12 @@ def show(
             _output_folder(output)
         if html is not None:
             _output_path(html, "--html")
-        written = run_show(result, output, html, reach)
+        if result.is_dir():  # an atlas folder (motionspec atlas): its coverage map
+            from motionspec.atlas import show_atlas
+
+            written = show_atlas(result, output, html)
+        else:
+            written = run_show(result, output, html, reach)
     if not quiet:
         _out.print(f"wrote {len(written)} files"
                    + (f" into {output}" if output is not None else "")
