@@ -121,6 +121,51 @@ def limits_of(problem) -> dict[str, Any]:
     return out
 
 
+#: The entry point group each task section's term types are registered under.
+_TERM_GROUPS = (("cost", "costs", "motionspec.costs"),
+                ("equalities", "constraints", "motionspec.constraints"),
+                ("inequalities", "constraints", "motionspec.constraints"))
+
+
+def term_sources(task) -> list[dict[str, Any]]:
+    """Each term type of the task, once, with the distribution that provides it and its
+    version (from the entry point; None for a term registered by hand): what to install to
+    re-check the result elsewhere."""
+    from importlib.metadata import entry_points
+
+    out: list[dict[str, Any]] = []
+    seen: set[tuple[str, str]] = set()
+    for section, _, group in _TERM_GROUPS:
+        points = {ep.name: ep for ep in entry_points(group=group)}
+        for term in getattr(task, "costs" if section == "cost" else section):
+            if (group, term.type) in seen:
+                continue
+            seen.add((group, term.type))
+            dist = getattr(points.get(term.type), "dist", None)
+            out.append({"section": section, "type": term.type,
+                        "distribution": dist.name if dist is not None else None,
+                        "version": dist.version if dist is not None else None})
+    return out
+
+
+def require_plugins(doc: dict[str, Any], path: str | Path) -> None:
+    """A one-line error naming the distribution to install when a term type the result was
+    planned with (``task.terms``) is not installed here; results without the record pass."""
+    from motionspec import registry
+
+    registries = {"constraints": registry.constraints(), "costs": registry.costs()}
+    by_section = {section: kind for section, kind, _ in _TERM_GROUPS}
+    for k, term in enumerate(doc["task"].get("terms", [])):
+        if term["type"] in registries[by_section[term["section"]]]:
+            continue
+        dist, version = term["distribution"], term["version"]
+        fix = (f"install the plugin that provides it: pip install '{dist}=={version}'"
+               if dist else "register the term before loading the result (it was registered "
+               "by hand, not installed)")
+        raise SpecError(Origin(str(path), None, f"task.terms[{k}]"),
+                        f"{term['section']} type {term['type']!r} is not installed", fix)
+
+
 def plan_document(result, out_path: Path) -> dict[str, Any]:
     """The JSON document of a :class:`motionspec.plan.PlanResult`."""
     problem = result.problem
@@ -153,6 +198,7 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
             "sha256": task.sha256,
             "targets": dict(task.targets),
             "spec": task.raw,
+            "terms": term_sources(task),
         },
         "decision": {
             "x": result.x.tolist(),
@@ -398,6 +444,7 @@ def task_of(doc: dict[str, Any], path: str | Path):
 
     from motionspec.spec import load_task
 
+    require_plugins(doc, path)
     path = Path(path)
     task_file = Path(doc["task"]["file"])
     if not task_file.is_absolute():

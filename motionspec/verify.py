@@ -81,7 +81,7 @@ def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
     one); otherwise the task embedded in ``task.spec``, its robot file resolved from where
     the task file was.
     """
-    from motionspec.result import task_of
+    from motionspec.result import require_plugins, task_of
     from motionspec.spec import load_task
 
     path = Path(path)
@@ -90,6 +90,7 @@ def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
         task_file = path.resolve().parent / task_file
     if task_file.is_file():
         return compile_task(task_of(doc, path))
+    require_plugins(doc, path)  # before the embedded task fails on an unknown type
     spec = doc["task"]["spec"]
     robot = spec.get("robot") if isinstance(spec, dict) else None
     if not isinstance(robot, str):

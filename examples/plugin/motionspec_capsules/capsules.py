@@ -1,0 +1,292 @@
+"""``capsule_distance``: capsules attached to robot frames keep a minimum distance, every t.
+
+A capsule is the set of points within ``radius`` of a segment (its axis) fixed in a frame.
+For each listed pair, the value is the distance between the two axes minus both radii (the
+gap between the surfaces), bounded below by ``min_distance``::
+
+    - type: capsule_distance
+      capsules:
+        swing_foot: {frame: L_SOLE, from: [-5 cm, 0, 2 cm], to: [5 cm, 0, 2 cm], radius: 2 cm}
+        support_shin: {frame: R_KN, from: [0, 0, 0], to: [-10.5 cm, 0, 0], radius: 2 cm}
+      pairs: [[swing_foot, support_shin]]
+      min_distance: 5 mm
+
+How it is certified (no special case in motionspec): the backends enclose the
+certificate row ``(r1 + r2 + min_distance)^2 - d^2 <= 0`` of each pair, ``d^2`` the squared
+distance between the axes written by :func:`segment_distance_squared` with the operations
+motionspec's interval engine encloses (+, -, *, /, comparisons), no square root and no
+branch. That expression is *exactly* ``d^2`` and, as the distance of two non-parallel
+segments is, continuously differentiable in the robot state, which the taylor backend's
+mean-value and second-order forms require of every row (a kink would make them unsound).
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from motionspec.constraints._schema import quantity
+from motionspec.constraints.base import BuildContext, CertificateRows, Inequality, State
+from motionspec.errors import Origin, SpecError
+from motionspec.spec.model import TermSpec
+
+_LENGTH_NONNEGATIVE = {**quantity("length"), "minimum": 0}
+_POINT = {"type": "array", "items": quantity("length"), "minItems": 3, "maxItems": 3,
+          "description": "[x, y, z] in the capsule's frame"}
+_CAPSULE = {
+    "type": "object",
+    "properties": {
+        "frame": {"type": "string", "description": "a link or a frame of the robot file"},
+        "from": _POINT,
+        "to": _POINT,
+        "radius": _LENGTH_NONNEGATIVE,
+    },
+    "required": ["frame", "from", "to", "radius"],
+    "additionalProperties": False,
+}
+
+#: Below this fraction of ``|u|^2 |v|^2`` the Gram determinant of two axes is treated as 0
+#: in the *float* values (parallel axes); the certificate rows take no such shortcut.
+_PARALLEL = 1e-12
+
+
+def _negative_part(x: ca.SX) -> ca.SX:
+    """``min(x, 0)`` as ``x * (x < 0)``.
+
+    Not ``casadi.fmin``: CasADi differentiates ``fmin(a, b)`` as ``(a <= b) / ((a <= b) +
+    (b <= a))``, whose enclosure divides by an interval holding 0 wherever the comparison is
+    undecided, which would lose every derivative-based enclosure of the row (all of taylor's
+    forms). Here the derivative is ``x' * (x < 0)``: the hull of both sides' derivatives
+    where the sign is undecided, and the value is exact wherever it is decided.
+    """
+    return x * (x < 0)
+
+
+def _positive_part(x: ca.SX) -> ca.SX:
+    """``max(x, 0)`` as ``x * (x > 0)`` (see :func:`_negative_part`)."""
+    return x * (x > 0)
+
+
+def _min(a: ca.SX, b: ca.SX) -> ca.SX:
+    """``min(a, b)`` (see :func:`_negative_part`)."""
+    return b + _negative_part(a - b)
+
+
+def _clamp(x: ca.SX) -> ca.SX:
+    """``min(max(x, 0), 1)`` (see :func:`_negative_part`)."""
+    return x - _positive_part(x - 1.0) - _negative_part(x)
+
+
+def _outside_squared(x: ca.SX) -> ca.SX:
+    """``(x - clamp(x, 0, 1))^2``: zero on [0, 1], continuously differentiable."""
+    return _positive_part(x - 1.0) ** 2 + _negative_part(x) ** 2
+
+
+def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float,
+                             vv: float, parallel_guard: bool = False) -> ca.SX:
+    """Squared distance between the segments ``a1 + s u`` and ``a2 + t v``, s, t in [0, 1].
+
+    ``uu = |u|^2`` and ``vv = |v|^2`` are given as numbers: an axis is rigid in its frame,
+    so they are constants, which keeps them out of the interval dependency problem.
+
+    With ``w = a1 - a2`` the squared distance is the quadratic
+    ``f(s, t) = uu s^2 - 2 b s t + vv t^2 + 2 d s - 2 e t + |w|^2`` (``b = u.v``, ``d = w.u``,
+    ``e = w.v``) minimised over the unit square. Its minimum is the smallest of five
+    candidates, each continuously differentiable and never below the minimum:
+
+    - the four edges (s = 0, s = 1, t = 0, t = 1): the minimum of a convex parabola over
+      [0, 1], at its clamped vertex (an envelope, hence C1);
+    - the interior: the unconstrained minimum ``|w|^2 - (vv d^2 - 2 b d e + uu e^2) / det``
+      (``det = uu vv - b^2``) plus ``(uu + vv) * (outside(s*)^2 + outside(t*)^2)``, where
+      ``(s*, t*)`` is the unconstrained minimiser: the penalty vanishes when it lies in the
+      square (the candidate is then the minimum) and otherwise bounds from above how much
+      ``f`` grows from the vertex to the clamped point (``uu + vv`` bounds the Hessian's
+      largest eigenvalue), so the candidate stays >= the minimum.
+
+    So the minimum of the five *is* the minimum, and it is the distance function of two
+    non-parallel segments, C1 in ``a1, u, a2, v``. For (near-)parallel axes ``det`` nears
+    0: the interval engine then returns an unbounded enclosure (the row is not proven, never
+    falsely proven). ``parallel_guard`` (float values only) leaves the interior out where
+    ``det <= _PARALLEL uu vv``: the nearest edge is then within ``4 det / (uu + vv)`` of the
+    minimum (moving from an interior minimiser along the Hessian's flat direction reaches
+    an edge within a distance sqrt(2) in (s, t), its eigenvalue at most ``2 det / (uu +
+    vv)``).
+    """
+    w = a1 - a2
+    ww = ca.dot(w, w)
+    if uu == 0.0 and vv == 0.0:
+        return ww
+    if uu == 0.0:  # a sphere against a segment
+        return _edge(ww, ca.dot(w, v), vv)
+    if vv == 0.0:
+        return _edge(ww, -ca.dot(w, u), uu)
+    b, d, e = ca.dot(u, v), ca.dot(w, u), ca.dot(w, v)
+    edges = [
+        _edge(ww, e, vv),  # s = 0
+        _edge(ww + 2 * d + uu, e + b, vv),  # s = 1: w + u
+        _edge(ww, -d, uu),  # t = 0
+        _edge(ww - 2 * e + vv, b - d, uu),  # t = 1: w - v
+    ]
+    nearest_edge = edges[0]
+    for edge in edges[1:]:
+        nearest_edge = _min(nearest_edge, edge)
+    det = uu * vv - b * b
+    floor = _PARALLEL * uu * vv
+    if parallel_guard:  # no division by a vanishing det; the edges decide below the floor
+        det = floor + _positive_part(det - floor)
+    s_star = (b * e - vv * d) / det
+    t_star = (uu * e - b * d) / det
+    unconstrained = ww - (vv * d * d - 2 * b * d * e + uu * e * e) / det
+    interior = unconstrained + (uu + vv) * (_outside_squared(s_star) + _outside_squared(t_star))
+    closer = _negative_part(interior - nearest_edge)  # min(interior, nearest edge) - edge
+    if parallel_guard:
+        closer = closer * (det > floor)
+    return nearest_edge + closer
+
+
+def _edge(ww: ca.SX, e: ca.SX, vv: float) -> ca.SX:
+    """``min over t in [0, 1] of |w - t v|^2`` given ``|w|^2``, ``w.v`` and ``|v|^2 > 0``."""
+    t = _clamp(e / vv)
+    return ww - 2 * t * e + vv * t * t
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A segment ``from -> to`` fixed in ``frame`` (m, in that frame) and a radius (m)."""
+
+    name: str
+    frame: str
+    start: np.ndarray
+    end: np.ndarray
+    radius: float
+
+    @property
+    def axis_squared(self) -> float:
+        """``|to - from|^2`` (m^2): constant, the capsule is rigid in its frame."""
+        axis = self.end - self.start
+        return float(axis @ axis)
+
+
+def _at(spec: TermSpec, *keys: str | int) -> Origin:
+    """The term's origin with a key path inside it (the line is the term's)."""
+    inner = "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in keys)
+    return Origin(spec.origin.file, spec.origin.line, f"{spec.origin.path}{inner}")
+
+
+class CapsuleDistance(Inequality):
+    """``gap(A, B) >= min_distance`` (m) for each pair of capsules, every t of the window.
+
+    ``gap`` is the distance between the two capsules' axes minus their radii: their surfaces'
+    distance when apart, negative when they overlap.
+    """
+
+    type: ClassVar[str] = "capsule_distance"
+    family: ClassVar[str] = "collision"
+    unit: ClassVar[str] = "m"
+    params_schema: ClassVar[dict[str, Any]] = {
+        "type": "object",
+        "properties": {
+            "capsules": {"type": "object", "additionalProperties": _CAPSULE,
+                         "minProperties": 2, "description": "name: {frame, from, to, radius}"},
+            "pairs": {"type": "array", "minItems": 1,
+                      "items": {"type": "array", "items": {"type": "string"},
+                                "minItems": 2, "maxItems": 2},
+                      "description": "[[capsule, capsule], ...] to keep apart"},
+            "min_distance": _LENGTH_NONNEGATIVE,
+            "plan_margin": {**_LENGTH_NONNEGATIVE,
+                            "description": "the planner keeps every gap this much above "
+                                           "min_distance (default 0); certificates and boxes "
+                                           "use min_distance"},
+        },
+        "required": ["capsules", "pairs", "min_distance"],
+        "additionalProperties": False,
+    }
+
+    def __init__(self, spec: TermSpec, ctx: BuildContext) -> None:
+        super().__init__(spec, ctx)
+        self.capsules = {name: self._capsule(name, raw)
+                         for name, raw in spec.params["capsules"].items()}
+        self.min_distance = float(spec.params["min_distance"])
+        self.plan_margin = float(spec.params.get("plan_margin", 0.0))
+        self.pairs = tuple(self._pair(k, pair) for k, pair in enumerate(spec.params["pairs"]))
+        self._frames = {c.frame: ctx.frame(spec, c.frame) for c in self.capsules.values()}
+        self.components = tuple(f"{a.name}|{b.name}" for a, b in self.pairs)
+        self.lower = np.full(len(self.pairs), self.min_distance)
+        self.upper = np.full(len(self.pairs), np.inf)
+
+    def _capsule(self, name: str, raw: dict[str, Any]) -> Capsule:
+        frames = self.ctx.dynamics.tree.frames
+        if raw["frame"] not in frames:
+            close = difflib.get_close_matches(raw["frame"], list(frames), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise SpecError(_at(self.spec, "capsules", name, "frame"),
+                            f"frame {raw['frame']!r} does not move with the planned joints",
+                            f"{hint}attach the capsule to a link of the planned chain")
+        return Capsule(name, raw["frame"], np.array(raw["from"], dtype=float),
+                       np.array(raw["to"], dtype=float), float(raw["radius"]))
+
+    def _pair(self, k: int, pair: list[str]) -> tuple[Capsule, Capsule]:
+        for i, name in enumerate(pair):
+            if name not in self.capsules:
+                close = difflib.get_close_matches(name, list(self.capsules), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise SpecError(_at(self.spec, "pairs", k, i), f"unknown capsule {name!r}",
+                                f"{hint}capsules: {', '.join(self.capsules)}")
+        a, b = (self.capsules[name] for name in pair)
+        if a.frame == b.frame:
+            raise SpecError(_at(self.spec, "pairs", k),
+                            f"{a.name!r} and {b.name!r} are both on frame {a.frame!r}",
+                            "pair capsules of different frames: their distance never changes")
+        if a.radius + b.radius + self.min_distance <= 0.0:
+            raise SpecError(_at(self.spec, "pairs", k),
+                            f"radii and min_distance of {a.name!r}, {b.name!r} are all 0",
+                            "give a radius or a min_distance > 0")
+        return a, b
+
+    def planning_bounds(self, safety: float) -> tuple[np.ndarray, np.ndarray]:
+        """The planner's bounds: ``min_distance + plan_margin``. A plan held off the bound
+        leaves ``inflate`` room to grow a box (``reserve``, a fraction of a span, has no
+        meaning for this one-sided bound)."""
+        lower, upper = super().planning_bounds(safety)
+        return lower + self.plan_margin, upper
+
+    def _axis(self, capsule: Capsule, state: State) -> tuple[ca.SX, ca.SX]:
+        """The axis's start point and direction vector in the support sole frame."""
+        p, _, rot, _ = self._frames[capsule.frame](state.q, state.qd)
+        start = p + ca.mtimes(rot, ca.DM(capsule.start))
+        return start, ca.mtimes(rot, ca.DM(capsule.end - capsule.start))
+
+    def _distances_squared(self, state: State, parallel_guard: bool) -> list[ca.SX]:
+        out = []
+        for a, b in self.pairs:
+            a1, u = self._axis(a, state)
+            a2, v = self._axis(b, state)
+            out.append(segment_distance_squared(a1, u, a2, v, a.axis_squared, b.axis_squared,
+                                                parallel_guard))
+        return out
+
+    def state_values(self, state: State) -> ca.SX:
+        """The gap (m) of each pair: axis distance minus both radii."""
+        # The floor keeps the square root's derivative finite where axes cross; it changes
+        # no distance above 1 nm.
+        return ca.vertcat(*[ca.sqrt(ca.fmax(d2, 1e-18)) - a.radius - b.radius
+                            for d2, (a, b) in zip(self._distances_squared(state, True),
+                                                  self.pairs, strict=True)])
+
+    def certificate_rows(self, state: State) -> CertificateRows:
+        """``(r_a + r_b + min_distance)^2 - d^2 <= 0`` per pair, ``d^2`` the squared axis
+        distance: equivalent to the bound, and free of the square root, whose enclosure
+        (and derivative) degrade as ``d`` nears 0."""
+        g, labels, scale = [], [], []
+        for d2, (a, b) in zip(self._distances_squared(state, False), self.pairs, strict=True):
+            reach = a.radius + b.radius + self.min_distance
+            g.append(reach * reach - d2)
+            labels.append(f"{a.name}|{b.name} gap >= {self.min_distance:.6g} (squared)")
+            # d(reach^2 - d^2) = -2 d dd: an excess in m^2 is about excess / (2 reach) in m.
+            scale.append(1.0 / (2.0 * reach))
+        return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(range(len(g))),
+                               tuple(scale))
