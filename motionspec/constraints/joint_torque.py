@@ -25,7 +25,9 @@ class JointTorque(Inequality):
         "type": "object",
         "properties": {
             "joints": JOINTS,
-            "limits": {"type": "object", "additionalProperties": quantity("torque")},
+            # Checked on the SI values: a symmetric limit's magnitude.
+            "limits": {"type": "object",
+                       "additionalProperties": {**quantity("torque"), "exclusiveMinimum": 0}},
         },
         "additionalProperties": False,
     }

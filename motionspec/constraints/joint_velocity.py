@@ -26,7 +26,9 @@ class JointVelocity(Inequality):
         "type": "object",
         "properties": {
             "joints": JOINTS,
-            "limits": {"type": "object", "additionalProperties": quantity("angular_velocity")},
+            # Checked on the SI values: a symmetric limit's magnitude.
+            "limits": {"type": "object", "additionalProperties": {
+                **quantity("angular_velocity"), "exclusiveMinimum": 0}},
             "subdivisions": {"type": "integer", "minimum": 1, "maximum": 64},
         },
         "additionalProperties": False,
