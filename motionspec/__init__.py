@@ -9,17 +9,58 @@ __version__ = "0.1.0"
 
 from motionspec.errors import (
     MotionspecError,
+    NotCertifiedError,
     RobotError,
     SolveError,
     SpecError,
     UnreachableError,
 )
 
+# The public API, imported on first use (PEP 562): ``import motionspec`` and the CLI's
+# start stay light, since most of these pull in CasADi and pinocchio.
+_API = {
+    "load_task": "motionspec.spec",
+    "load_robot": "motionspec.spec",
+    "compile_task": "motionspec.sip.problem",
+    "Problem": "motionspec.sip.problem",
+    "plan": "motionspec.plan",
+    "PlanResult": "motionspec.plan",
+    "certify": "motionspec.certify",
+    "Certificate": "motionspec.certify",
+    "inflate": "motionspec.inflate",
+    "inflate_spec": "motionspec.inflate",
+    "FeasibleBox": "motionspec.inflate",
+    "Replanner": "motionspec.replan",
+    "recheck_box": "motionspec.recheck",
+    "verify": "motionspec.verify",
+    "Motion": "motionspec.motion",
+    "margins": "motionspec.evaluate",
+    "read_json": "motionspec.result",
+    "write_json": "motionspec.result",
+    "plan_document": "motionspec.result",
+    "box_document": "motionspec.result",
+    "replan_document": "motionspec.result",
+    "Registry": "motionspec.registry",
+    "TermRegistries": "motionspec.registry",
+}
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'motionspec' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(module), name)
+
+
 __all__ = [
     "MotionspecError",
+    "NotCertifiedError",
     "RobotError",
     "SolveError",
     "SpecError",
     "UnreachableError",
     "__version__",
+    *_API,
 ]

@@ -307,18 +307,22 @@ def verify(
     box_motions: Annotated[int, typer.Option(
         help="for a box: random motions of the box to sample densely (plus its corners)",
         min=0, max=100_000)] = 200,
+    task: Annotated[Path | None, typer.Option(
+        help="check the motion against another task file's inequalities (same robot, "
+             "joints and basis) instead of its own")] = None,
 ) -> None:
     """Re-derive every inequality from the result's task, recompute the certificate (for a
     box: replay its pieces), check the file's limits, and sample the motion densely.
 
-    Exit code 0 when certified, 1 when not (or when the file's limits are not the task's),
-    2 on bad input.
+    Exit code 0 when certified, 1 when not (naming the terms not proven; or when the file's
+    limits are not the task's), 2 on bad input.
     """
     from motionspec.verify import verify as run_verify
 
     with _errors(), _progress(False) as say:
         say(f"re-deriving {result}'s inequalities and certifying with the {backend} backend")
-        check = run_verify(result, backend, samples, intervals, motions=box_motions)
+        check = run_verify(result, backend, samples, intervals, motions=box_motions,
+                           task=task)
     cert, dense = check.certificate, check.dense
     table = Table(title=f"{result}: {cert.backend} certificate over {len(cert.leaves)} "
                   f"intervals, {dense.samples} dense samples", title_justify="left")
@@ -332,7 +336,9 @@ def verify(
                       f"{dense.worst.get(family, float('nan')):+.4g} {UNITS.get(family, '')}",
                       f"{comp} ({t:.4f})", str(dense.violations.get(family, 0)))
     _out.print(table)
-    _out.print(f"re-checked terms: {', '.join(check.terms)}")
+    _out.print(f"re-checked terms ({check.task}): {', '.join(check.terms)}")
+    if check.unproven:
+        _out.print(f"not proven: {', '.join(check.unproven)}")
     for line in check.limits[:5]:
         _out.print(f"limits differ from the task: {line}")
     for s_, c, v, _ in cert.violations[:5]:

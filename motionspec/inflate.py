@@ -75,7 +75,7 @@ def inflate_spec(problem: Problem) -> InflateSpec:
         return SpecError(Origin(where, None, format_path(path)), problem_, fix)
 
     indices, labels = resolve_inflate(raw, problem.joints, task.robot.groups,
-                                      problem.basis.n_free, fail)
+                                      problem.basis.n_free, fail, task.posture)
     opts = {k: raw[k] for k in ("weights", "backend", "tolerance", "intervals", "seconds",
                                 "max_pieces") if k in raw}
     return InflateSpec(indices, labels, **opts)
@@ -169,9 +169,9 @@ def _sampled_counterexample(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray
         x[moving] = np.where(row, x_hi[moving], x_lo[moving])
         candidates.append(x)
     for x in candidates:
-        m = margins(problem, x, s)
+        m = margins(problem, x, s, pointwise_only=True)
         for family, worst in m.worst.items():
-            if family not in ("position", "velocity") and worst < 0:
+            if worst < 0:
                 comp, at = m.where[family]
                 return {"x": x[moving].tolist(), "s": at, "component": comp,
                         "excess": -worst}
@@ -199,8 +199,8 @@ def _feasible_point(problem: Problem, x: np.ndarray, samples: np.ndarray) -> boo
     """Sampled check of one motion (pointwise) plus the exact hull rows."""
     if not _in_duration(problem, x[0], x[0]):
         return False
-    m = margins(problem, x, samples)
-    if any(v < 0 for f, v in m.worst.items() if f not in ("position", "velocity")):
+    m = margins(problem, x, samples, pointwise_only=True)
+    if any(v < 0 for v in m.worst.values()):
         return False
     return all(v <= 0 for v in linear_excess(problem, x, x).values())
 

@@ -8,6 +8,7 @@ in. Loading is lazy: an entry point is imported the first time its name is asked
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from typing import Any
 
@@ -65,3 +66,17 @@ def costs() -> Registry:
 def backends() -> Registry:
     """The registry of evaluation backends (grid, interval, taylor)."""
     return Registry("motionspec.backends")
+
+
+@dataclass(frozen=True)
+class TermRegistries:
+    """The registries a task's terms are resolved from, passed explicitly from
+    ``load_task`` to ``compile_task``."""
+
+    constraints: Registry
+    costs: Registry
+
+    @staticmethod
+    def installed() -> TermRegistries:
+        """The installed plugins (entry points)."""
+        return TermRegistries(constraints(), costs())

@@ -251,12 +251,67 @@ class Verification:
 
     certificate: Certificate
     dense: DenseReport
-    terms: tuple[str, ...]  # every inequality re-checked, by label
+    terms: tuple[str, ...]  # every inequality re-checked, by name
     limits: list[str]  # disagreements of the file's limits with the task's (empty: none)
+    unproven: tuple[str, ...] = ()  # the terms the certificate does not prove
+    task: str = ""  # where the terms came from
 
     @property
     def certified(self) -> bool:
         return self.certificate.certified and not self.limits
+
+
+def _term_names(problem: Problem) -> tuple[str, ...]:
+    return tuple(t.spec.name or f"{t.type} (inequalities[{k}])"
+                 for k, t in enumerate(problem.inequalities))
+
+
+def unproven_terms(problem: Problem, cert: Certificate, x_lo: np.ndarray,
+                   x_hi: np.ndarray) -> tuple[str, ...]:
+    """The inequality terms (by name) with a certificate row or hull row not proven."""
+    from types import SimpleNamespace
+
+    from motionspec.certify import linear_excess
+
+    names = dict(zip((id(t) for t in problem.inequalities), _term_names(problem),
+                     strict=True))
+    _, meta = problem.certificate_function
+    owner: list[int] = []
+    for term in problem.pointwise:
+        owner += [id(term)] * len(term.components)
+    bad = {owner[meta.component[r]] for r in np.flatnonzero(cert.excess > 0)}
+    for term in problem.linear:
+        if max(linear_excess(SimpleNamespace(linear=[term]), x_lo, x_hi).values()) > 0:
+            bad.add(id(term))
+    return tuple(names[id(t)] for t in problem.inequalities if id(t) in bad)
+
+
+def _other_task(task_path: str | Path, motion: Motion, decision: Decision,
+                path: str) -> Problem:
+    """The problem of another task file, which must plan the same robot, joints and basis."""
+    from motionspec.result import urdf_of
+    from motionspec.spec import load_task
+    from motionspec.spec.packaged import sha256_of
+
+    problem = compile_task(load_task(task_path))
+    where = Origin(str(task_path), None, "")
+    robot = motion.doc["robot"]
+    urdf_here = Path(problem.task.robot.urdf).resolve()
+    if sha256_of(urdf_here) != sha256_of(urdf_of(motion.doc, path)):
+        raise SpecError(where, f"another robot than {path}'s (its URDF differs)",
+                        "give a task of the robot the result was planned for")
+    if problem.ctx.support_foot.frame != robot["support_frame"]:
+        raise SpecError(where, f"support: sole {problem.ctx.support_foot.frame!r}, the result "
+                        f"stands on {robot['support_frame']!r}", "give a task on the same foot")
+    if tuple(problem.joints) != decision.joints:
+        raise SpecError(where, "joints: plans other joints than the result",
+                        f"plan {', '.join(decision.joints)}")
+    b, d = problem.basis, decision.basis
+    if (b.degree, b.n_free, b.start_zero, b.end_zero) != (d.degree, d.n_free, d.start_zero,
+                                                          d.end_zero):
+        raise SpecError(where, "basis: another B-spline basis than the result's",
+                        "use the result's basis (degree, coefficients, start, end)")
+    return problem
 
 
 def _min_normal_force(problem: Problem) -> float:
@@ -266,13 +321,15 @@ def _min_normal_force(problem: Problem) -> float:
 
 
 def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
-           intervals: int = 100, motions: int = 200,
-           box_samples: int = 2_000) -> Verification:
+           intervals: int = 100, motions: int = 200, box_samples: int = 2_000,
+           task: str | Path | None = None) -> Verification:
     """Re-derive every inequality, recompute the certificate, sample the motion densely.
 
     For a result with a ``box``, the certificate covers every motion of the box (its
     recorded pieces replayed, or a fresh search), and the sampling covers ``motions``
-    random motions of it and its corners.
+    random motions of it and its corners. With ``task`` (another task file of the same
+    robot, joints and basis) the motion is checked against that task's inequalities
+    instead of its own (the file's ``limits`` are then not compared).
     """
     path = Path(path)
     motion = Motion.from_file(path)
@@ -285,14 +342,18 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
     if not cls.verified:
         raise SpecError("--backend", f"{backend!r} samples, it cannot certify",
                         "use interval or taylor")
-    problem = problem_of(motion.doc, path)
-    if tuple(problem.joints) != decision.joints or problem.n_x != len(decision.x) or \
-            problem.basis.n_free != decision.basis.n_free:
-        raise _bad(str(path), "trajectory.joints", "the task plans other joints or another "
-                   "basis than the result holds")
-    disagree = limits_disagreement(motion.doc, problem)
-    terms = tuple(t.spec.name or f"{t.type} (inequalities[{k}])"
-                  for k, t in enumerate(problem.inequalities))
+    if task is not None:
+        problem = _other_task(task, motion, decision, str(path))
+        disagree: list[str] = []
+    else:
+        problem = problem_of(motion.doc, path)
+        if tuple(problem.joints) != decision.joints or problem.n_x != len(decision.x) or \
+                problem.basis.n_free != decision.basis.n_free:
+            raise _bad(str(path), "trajectory.joints", "the task plans other joints or "
+                       "another basis than the result holds")
+        disagree = limits_disagreement(motion.doc, problem)
+    terms = _term_names(problem)
+    source = str(problem.task.file)
     fz = _min_normal_force(problem)
     engine = cls(problem, problem.task.backend.options)
     if motion.doc["kind"] == "box":
@@ -315,8 +376,13 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
             report.merge(dense_check(motion.with_trajectory(float(x[0]), ctrl), box_samples,
                                      fz))
             report.merge(problem_margins(problem, x, box_samples))
-        return Verification(cert, report, terms, disagree)
+        return Verification(cert, report, terms, disagree,
+                            unproven_terms(problem, cert, x_lo, x_hi), source)
     cert = certify(problem, decision.x, decision.x, engine, intervals=intervals)
-    report = dense_check(motion, samples, fz)
+    # The file's limits are sampled only when they are the task's (with --task they are not
+    # the terms being checked); the task's own terms always are.
+    report = dense_check(motion, samples, fz) if task is None else DenseReport(samples, {},
+                                                                               {}, {})
     report.merge(problem_margins(problem, decision.x, samples))
-    return Verification(cert, report, terms, disagree)
+    return Verification(cert, report, terms, disagree,
+                        unproven_terms(problem, cert, decision.x, decision.x), source)

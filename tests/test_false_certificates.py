@@ -200,7 +200,7 @@ def test_verify_uses_the_embedded_task_when_the_file_is_gone(kick_plan) -> None:
     gone = _write_beside(kick_plan.path, "task_gone.json", doc)
     run = invoke("verify", str(gone), "--samples", "2000")
     assert run.exit_code == 0, run.stdout + run.stderr
-    assert "re-checked terms: joint_position" in run.stdout
+    assert "): joint_position" in run.stdout.split("re-checked terms (")[1]
     # The embedded task is the fallback, not an override: its limits are checked as well.
     for term in doc["task"]["spec"]["inequalities"]:
         if term["type"] == "joint_torque":
@@ -225,6 +225,6 @@ def test_verify_lists_every_term_of_the_step(tmp_path: Path) -> None:
     assert run.exit_code == 0, run.stdout
     names = [t.spec.name or t.type for t in result.problem.inequalities]
     assert any("clearance" in n for n in names)
-    listed = run.stdout.split("re-checked terms:")[1]
+    listed = run.stdout.split("re-checked terms (")[1]
     for n in names:
         assert n in listed

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+import casadi as ca
 import numpy as np
 
 from motionspec.constraints._schema import JOINTS, interval
-from motionspec.constraints.base import Inequality, LinearRows
+from motionspec.constraints.base import Inequality, LinearRows, State
 from motionspec.constraints.hull import hull_rows
 
 
@@ -40,6 +41,11 @@ class JointPosition(Inequality):
         self.components = tuple(f"q[{j}]" for j in self.joints)
         self.lower = np.array([b[0] for b in bounds], dtype=float)
         self.upper = np.array([b[1] for b in bounds], dtype=float)
+
+    def state_values(self, state: State) -> ca.SX:
+        """Joint angles (rad), for sampling and reports (the hull rows are enforced)."""
+        idx = [self.ctx.joints.index(j) for j in self.joints]
+        return ca.vertcat(*[state.q[i] for i in idx])
 
     def linear_rows(self, shrink: float = 0.0) -> LinearRows:
         return hull_rows(self, deriv=0, scale_by_duration=False, shrink=shrink)

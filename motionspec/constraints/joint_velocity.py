@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import ClassVar
 
+import casadi as ca
 import numpy as np
 
 from motionspec.constraints._schema import JOINTS, quantity
-from motionspec.constraints.base import Inequality, LinearRows
+from motionspec.constraints.base import Inequality, LinearRows, State
 from motionspec.constraints.hull import hull_rows
 
 
@@ -42,6 +43,11 @@ class JointVelocity(Inequality):
                          for j in self.joints])
         self.components = tuple(f"qd[{j}]" for j in self.joints)
         self.lower, self.upper = -vmax.astype(float), vmax.astype(float)
+
+    def state_values(self, state: State) -> ca.SX:
+        """Joint velocities (rad/s), for sampling and reports (the hull rows are enforced)."""
+        idx = [self.ctx.joints.index(j) for j in self.joints]
+        return ca.vertcat(*[state.qd[i] for i in idx])
 
     def linear_rows(self, shrink: float = 0.0) -> LinearRows:
         return hull_rows(self, deriv=1, scale_by_duration=True, shrink=shrink)

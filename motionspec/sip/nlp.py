@@ -75,6 +75,25 @@ def pointwise_function(problem: Problem) -> ca.Function:
     )
 
 
+def linear_value_function(problem) -> tuple[ca.Function, frozenset[int]]:
+    """``z -> values`` of the linear terms that give ``state_values`` too, and which terms
+    those are (by ``id``): what sampling reports for them."""
+    n = len(problem.joints)
+    z = ca.SX.sym("z", 3 * n + 1)
+    duration = z[3 * n]
+    state = State(problem.dynamics, z[:n], z[n:2 * n] / duration,
+                  z[2 * n:3 * n] / duration**2)
+    values, terms = [], set()
+    for term in problem.linear:
+        v = term.state_values(state)
+        if v is not None:
+            values.append(v)
+            terms.add(id(term))
+    fun = ca.Function("linear_values", [z],
+                      [ca.vertcat(*values) if values else ca.SX(0, 1)], ["z"], ["values"])
+    return fun, frozenset(terms)
+
+
 def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
     """``z -> g``: every pointwise term's certificate rows (``g <= 0`` proves the bounds)."""
     n = len(problem.joints)
@@ -220,6 +239,8 @@ def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
     ubx = np.full(problem.n_x, np.inf)
     pad = SAFETY * (dur.max - dur.min)  # IPOPT relaxes bounds too: stay strictly inside
     lbx[0], ubx[0] = dur.min + pad, dur.max - pad
+    for i, value in problem.fixed_entries().items():
+        lbx[i] = ubx[i] = value  # IPOPT takes a fixed variable out of the problem: exact
     return Nlp(x, p, cost, g_all, grad_f, jac_g, hess_lag, np.concatenate(lbg), np.concatenate(ubg),
                lbx, ubx, samples, tuple(blocks))
 

@@ -16,7 +16,7 @@ import numpy as np
 from motionspec import registry
 from motionspec.constraints.base import BuildContext, Cost, Equality, Inequality, Targets
 from motionspec.dynamics import Dynamics
-from motionspec.errors import SpecError
+from motionspec.errors import Origin, SpecError
 from motionspec.robot import RobotModel, load_robot_model
 from motionspec.sip.meta import CertificateMeta
 from motionspec.spec.model import TaskSpec, TermSpec
@@ -37,6 +37,22 @@ class InequalityGraphs:
         from motionspec.sip.nlp import pointwise_function
 
         return pointwise_function(self)
+
+    @cached_property
+    def _linear_values(self) -> tuple[ca.Function, frozenset[int]]:
+        from motionspec.sip.nlp import linear_value_function
+
+        return linear_value_function(self)
+
+    @property
+    def linear_value_function(self) -> ca.Function:
+        """``z -> values of the linear terms that also give state_values`` (for sampling
+        and reports: their rows, not these values, are what the NLP and certificates use)."""
+        return self._linear_values[0]
+
+    def linear_rows_only(self, term: Inequality) -> bool:
+        """A linear term with no ``state_values``: sampled as its rows ``A X``."""
+        return term.linear and id(term) not in self._linear_values[1]
 
     @cached_property
     def certificate_function(self) -> tuple[ca.Function, CertificateMeta]:
@@ -117,15 +133,32 @@ class Problem(InequalityGraphs):
         """``(T, p_free) -> X``."""
         return np.concatenate([[duration], np.asarray(p_free, dtype=float).ravel()])
 
+    def fixed_entries(self) -> dict[int, float]:
+        """Entries of X the task's ``posture:`` fixes: the first free coefficient of each
+        joint is q(0), the last q(T) (clamped B-splines interpolate their end points)."""
+        out: dict[int, float] = {}
+        n_free = self.basis.n_free
+        for coefficient, angles in ((0, self.task.posture.start),
+                                    (n_free - 1, self.task.posture.end)):
+            for j, joint in enumerate(self.joints):
+                if angles is not None and joint in angles:
+                    out[1 + j * n_free + coefficient] = float(angles[joint])
+        return out
+
     def initial_guess(self) -> np.ndarray:
-        """A motion that holds the robot file's posture for the task's initial duration."""
+        """A motion that holds the robot file's posture for the task's initial duration
+        (with the fixed start and end postures, if any)."""
         posture = self.robot.neutral_posture()
         p_free = np.repeat([[posture.get(j, 0.0)] for j in self.joints], self.basis.n_free, 1)
-        return self.join(self.task.duration.initial, p_free)
+        x = self.join(self.task.duration.initial, p_free)
+        for i, value in self.fixed_entries().items():
+            x[i] = value
+        return x
 
 
-def _build_term(spec: TermSpec, section: str, ctx: BuildContext, want: str):
-    reg = registry.costs() if want == "cost" else registry.constraints()
+def _build_term(spec: TermSpec, section: str, ctx: BuildContext, want: str,
+                registries: registry.TermRegistries):
+    reg = registries.costs if want == "cost" else registries.constraints
     try:
         cls = reg.get(spec.type)
     except Exception as exc:  # the registry lists the valid names
@@ -136,19 +169,33 @@ def _build_term(spec: TermSpec, section: str, ctx: BuildContext, want: str):
     return cls(spec, ctx)
 
 
-def compile_task(task: TaskSpec) -> Problem:
-    """Load the robot, re-root the dynamics at the support sole and build every term."""
+def compile_task(task: TaskSpec,
+                 registries: registry.TermRegistries | None = None) -> Problem:
+    """Load the robot, re-root the dynamics at the support sole and build every term.
+
+    Terms come from ``registries``, default the ones ``load_task`` resolved the task with
+    (``task.registries``), else the installed plugins.
+    """
+    registries = registries or task.registries or registry.TermRegistries.installed()
     robot = load_robot_model(task.robot)
     foot = task.robot.feet[task.support]
     model = robot.reduced(task.joints)
     dynamics = Dynamics.build(model, foot.frame, task.joints)
     basis = BSplineBasis.from_spec(task.basis)
     ctx = BuildContext(task, robot, dynamics, basis, tuple(task.joints))
-    costs = tuple(_build_term(t, "cost", ctx, "cost") for t in task.costs)
-    equalities = tuple(_build_term(t, "equalities", ctx, "equality") for t in task.equalities)
-    inequalities = tuple(
-        _build_term(t, "inequalities", ctx, "inequality") for t in task.inequalities
-    )
+    costs = tuple(_build_term(t, "cost", ctx, "cost", registries) for t in task.costs)
+    equalities = tuple(_build_term(t, "equalities", ctx, "equality", registries)
+                       for t in task.equalities)
+    inequalities = tuple(_build_term(t, "inequalities", ctx, "inequality", registries)
+                         for t in task.inequalities)
+    for end in ("start", "end"):
+        for joint, angle in (getattr(task.posture, end) or {}).items():
+            lo, hi = robot.position_limits(joint)
+            if not lo <= angle <= hi:
+                raise SpecError(Origin(str(task.file), None, f"posture.{end}.{joint}"),
+                                f"{angle:.6g} rad is outside the joint's limits "
+                                f"[{lo:.6g}, {hi:.6g}] rad",
+                                "a bare number is in rad: give a unit, e.g. 10 deg")
     for term in inequalities:
         term.planning_bounds(0.0)  # a reserve it cannot honour fails here, not at solve time
     for eq in equalities:

@@ -44,6 +44,7 @@ from motionspec.spec.model import (
     DurationSpec,
     FootSpec,
     FrameSpec,
+    PostureSpec,
     RobotSpec,
     SolverSpec,
     TaskSpec,
@@ -966,7 +967,7 @@ def _backend_name(name: Any, path: KeyPath, fail: ErrorAt, *, verified: bool) ->
 
 def resolve_inflate(
     raw: Mapping[str, Any], joints: Sequence[str], groups: Mapping[str, Sequence[str]],
-    n_free: int, fail: ErrorAt,
+    n_free: int, fail: ErrorAt, posture: PostureSpec | None = None,
 ) -> tuple[tuple[int, ...], tuple[str, ...]]:
     """A schema-valid ``inflate:`` section -> (indices into X = [T, P], labels).
 
@@ -1020,7 +1021,15 @@ def resolve_inflate(
                 raise fail(where, f"index {i} is past the {n_free} free coefficients of "
                            "each joint", f"use 0 .. {n_free - 1} (basis.coefficients)")
         for name in names:
+            fixed = {}
+            for i, end in ((0, "start"), (n_free - 1, "end")):
+                angles = getattr(posture, end, None)
+                if angles is not None and name in angles:
+                    fixed[i] = end
             for i in listed:
+                if i in fixed:
+                    raise fail((*base, k, "index"), f"{name}[{i}] is q at the {fixed[i]}, "
+                               f"which posture.{fixed[i]} fixes", "move another coefficient")
                 add(1 + list(joints).index(name) * n_free + i, f"{name}[{i}]", k)
     weights = raw.get("weights")
     if isinstance(weights, Mapping):
@@ -1094,10 +1103,12 @@ def load_task(
         built[section] = tuple(
             terms.build(kind, raw, (section, i)) for i, raw in enumerate(data.get(section, []))
         )
+    posture = _posture(data.get("posture", {}), robot, joints, ctx)
     if "name" in data.get("backend", {}):
         _backend_name(data["backend"]["name"], ("backend", "name"), ctx.fail, verified=False)
     if "inflate" in data:
-        resolve_inflate(data["inflate"], joints, robot.groups, basis.coefficients, ctx.fail)
+        resolve_inflate(data["inflate"], joints, robot.groups, basis.coefficients, ctx.fail,
+                        posture)
     for name in values:
         if name not in targets.used:
             warnings.warn(f"{ctx.origin(('targets', name))}: target {name!r} is never used",
@@ -1120,7 +1131,35 @@ def load_task(
         solver=_section(SolverSpec, data.get("solver", {})),
         raw=data,
         target_kinds={name: kind for name, kind in kinds.items() if kind is not None},
+        registries=_registry.TermRegistries(constraints, costs),
+        posture=posture,
     )
+
+
+def _posture(raw: Mapping[str, Any], robot: RobotSpec, joints: Sequence[str],
+             ctx: _Ctx) -> PostureSpec:
+    """``posture: {start, end}`` -> the angle of each joint fixed at that end (``rest``:
+    every planned joint at the robot file's posture), or None (free)."""
+    ends: dict[str, dict[str, float] | None] = {}
+    for end in ("start", "end"):
+        value = raw.get(end, "free")
+        if value == "free":
+            ends[end] = None
+            continue
+        if value == "rest":
+            ends[end] = {j: float(robot.posture.get(j, 0.0)) for j in joints}
+            continue
+        angles: dict[str, float] = {}
+        if isinstance(value, Mapping):
+            for joint, angle in value.items():
+                if joint not in joints:
+                    raise ctx.fail(("posture", end, joint), f"{joint!r} is not a planned joint",
+                                   f"{_did_you_mean(joint, joints)}name one of the planned "
+                                   "joints")
+                angles[joint] = parse_quantity(angle, "angle",
+                                               ctx.origin(("posture", end, joint)))
+        ends[end] = angles
+    return PostureSpec(ends["start"], ends["end"])
 
 
 def _section(cls: Callable[..., Any], raw: Mapping[str, Any]) -> Any:

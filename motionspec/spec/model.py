@@ -92,6 +92,15 @@ class DurationSpec:
 
 
 @dataclass(frozen=True)
+class PostureSpec:
+    """The task's ``posture:``: joint angles (rad) the motion must start and end at exactly,
+    by joint (the joints not named are free there), or None where that end is free."""
+
+    start: dict[str, float] | None = None
+    end: dict[str, float] | None = None
+
+
+@dataclass(frozen=True)
 class TermSpec:
     """One cost, equality or inequality term as written in the task file.
 
@@ -169,3 +178,8 @@ class TaskSpec:
     solver: SolverSpec
     raw: dict[str, Any] = field(default_factory=dict)
     target_kinds: dict[str, str] = field(default_factory=dict)
+    #: The constraint and cost registries the terms were resolved with (``load_task``'s
+    #: arguments): compile_task builds the terms from the same ones, so a plugin registered
+    #: by hand reaches planning. None: the installed plugins (entry points).
+    registries: Any = field(default=None, compare=False, repr=False)
+    posture: PostureSpec = field(default_factory=PostureSpec)
