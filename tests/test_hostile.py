@@ -665,3 +665,84 @@ def test_plan_refuses_an_unknown_backend_option(tmp_path) -> None:
     refused(invoke("plan", str(KICK), "--backend", "taylr", "-o", str(out)), "--backend",
             "unknown backend 'taylr'")
     assert listing(tmp_path) == {}
+
+
+# ------------------------------------------------------------------ inflate: and limits
+
+
+def _first_item(d: dict) -> dict:
+    return d["inflate"]["parameters"][0]
+
+
+def _planned_joint_item(d: dict) -> dict:
+    """The first parameters item that names joints (not {duration: true})."""
+    return next(p for p in d["inflate"]["parameters"] if "joints" in p)
+
+
+def _n_free(d: dict) -> int:
+    return d.get("basis", {}).get("coefficients", 5)
+
+
+INFLATE_CASES: dict[str, tuple[Callable[[dict], None], str, str]] = {
+    "misspelt item key": (lambda d: _first_item(d).__setitem__("indexx", 2),
+                          "inflate.parameters[0].indexx", "unknown key"),
+    "unknown joint": (lambda d: _planned_joint_item(d)["joints"].append("NO_SUCH_joint"),
+                      "inflate.parameters", "'NO_SUCH_joint' is not a planned joint"),
+    "index past the coefficients": (
+        lambda d: _planned_joint_item(d).__setitem__("index", _n_free(d)),
+        "inflate.parameters", "past the"),
+    "index a string": (lambda d: _planned_joint_item(d).__setitem__("index", "2"),
+                       "inflate.parameters", "expected"),
+    "joints missing": (lambda d: _planned_joint_item(d).pop("joints"),
+                       "inflate.parameters", "missing required key 'joints'"),
+    "parameter listed twice": (lambda d: d["inflate"]["parameters"].append(
+        copy.deepcopy(_planned_joint_item(d))), "inflate.parameters[", "already listed"),
+    "weights misspelt": (_put("distanse", "inflate", "weights"), "inflate.weights",
+                         "did you mean 'distance'"),
+    "explicit weights of the wrong length": (_put({"values": [1.0]}, "inflate", "weights"),
+                                             "inflate.weights.values", "values for"),
+    "unknown backend": (_put("taylr", "inflate", "backend"), "inflate.backend",
+                        "did you mean 'taylor'"),
+    "a backend that cannot certify": (_put("grid", "inflate", "backend"), "inflate.backend",
+                                      "cannot certify"),
+    "tolerance a string": (_put("small", "inflate", "tolerance"), "inflate.tolerance",
+                           "expected a number"),
+    "max_pieces zero": (_put(0, "inflate", "max_pieces"), "inflate.max_pieces", "minimum"),
+    "unknown backend.name": (_put("taylr", "backend", "name"), "backend.name",
+                             "did you mean 'taylor'"),
+}
+INFLATE_TASKS = [t for t in TASKS if "inflate" in _sections(t)]
+
+
+@pytest.mark.parametrize("task", INFLATE_TASKS, ids=[t.stem for t in INFLATE_TASKS])
+@pytest.mark.parametrize("name", list(INFLATE_CASES))
+def test_validate_checks_the_inflate_section(task, name, tmp_path) -> None:
+    tamper, field, problem = INFLATE_CASES[name]
+    data, _ = load_yaml_file(task)
+    _absolute_robot(data, task)
+    tamper(data)
+    bad = tmp_path / "task.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    before = listing(tmp_path)
+    for command in (["validate", str(bad)], ["plan", str(bad), "-o", str(tmp_path / "p.json")]):
+        text = refused(invoke(*command), bad, field, line=True)
+        assert problem in text, text
+        assert listing(tmp_path) == before
+
+
+@pytest.mark.parametrize("task", TASKS, ids=[t.stem for t in TASKS])
+@pytest.mark.parametrize(("term", "value"), [("joint_torque", "-2 N m"),
+                                             ("joint_velocity", 0)])
+def test_a_limit_magnitude_must_be_positive(task, term, value, tmp_path) -> None:
+    from motionspec.spec import load_task
+
+    joint = load_task(task).joints[0]
+    data, _ = load_yaml_file(task)
+    _absolute_robot(data, task)
+    data["inequalities"].append({"type": term, "limits": {joint: value}})
+    bad = tmp_path / "task.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    k = len(data["inequalities"]) - 1
+    text = refused(invoke("validate", str(bad)), bad, f"inequalities[{k}].limits.{joint}",
+                   line=True)
+    assert "is not above 0" in text
