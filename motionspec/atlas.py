@@ -136,8 +136,7 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
     from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
     targets), ``grid`` (grid targets, rows). A box file already in the folder is reused
     (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets the
-    box re-plans (``covered``, indices), its X* and its re-plannable hull.
-    """
+    box re-plans (``covered``, indices), its X* and its outer hull (:func:`_outer`)."""
     from motionspec.inflate import inflate, inflate_spec
     from motionspec.plan import plan
     from motionspec.reach import reach
