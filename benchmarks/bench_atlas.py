@@ -83,9 +83,10 @@ def build(folder: Path, ranges: list[str], args: list[str],
     killed = None
     if kill_after is not None:
         time.sleep(kill_after)
-        # The LocalCluster's worker processes are the CLI's children running a worker.
+        # The LocalCluster's worker processes: the CLI's children spawned by multiprocessing
+        # (not its resource tracker).
         workers = [p for p in _children(proc.pid)
-                   if b"multiprocessing" in Path(f"/proc/{p}/cmdline").read_bytes()]
+                   if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
         if workers:
             killed = workers[0]
             os.kill(killed, signal.SIGKILL)
@@ -183,7 +184,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=50)
     ap.add_argument("--verify", type=int, default=2)
     ap.add_argument("--scale-boxes", type=int, default=4)
-    ap.add_argument("--kill-after", type=float, default=30.0)
+    ap.add_argument("--kill-after", type=float, default=45.0)
     ap.add_argument("--skip", default="", help="comma-separated: coverage, scaling, fault")
     ap.add_argument("--json", type=Path, help="write the raw numbers here")
     args = ap.parse_args()
