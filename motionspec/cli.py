@@ -502,8 +502,9 @@ def replan(
                      for n in replanner.problem.task.targets)
     moved = [n for n, v in requested.items() if abs(sol.targets[n] - v) > 1e-12]
     if moved:
-        _out.print(f"not reachable: {', '.join(f'{n} = {requested[n]:.4g}' for n in moved)}; "
-                   "re-planned to the closest reachable targets")
+        _out.print(f"not reachable: {', '.join(f'{n} = {requested[n]!r}' for n in moved)}; "
+                   "re-planned to the closest reachable targets: "
+                   + ", ".join(f"{n} = {sol.targets[n]!r}" for n in moved))
     _out.print(f"[bold]replanned[/] to {said}: {sol.status} ({sol.solver_status}) in "
                f"{sol.iterations} iterations, {sol.seconds * 1e3:.3g} ms (build "
                f"{build * 1e3:.0f} ms); worst equality residual {sol.residual:.2g}; "

@@ -167,6 +167,12 @@ def _fmt(value: float, unit: str) -> str:
     return f"{value:.4g} {unit}".rstrip()
 
 
+def _exact(value: float, unit: str) -> str:
+    """The shortest text that reads back as the same float: a printed target can be pasted
+    into ``--set`` and means exactly what was found reachable."""
+    return f"{float(value)!r} {unit}".rstrip()
+
+
 def _si_unit(kind: str | None) -> str:
     from motionspec.spec.units import UNITS
 
@@ -376,12 +382,29 @@ class Replanner:
             "h_static", [p], [ca.substitute(h[independent], u, ca.DM.zeros(m))])
         self._h_moving = ca.Function("h_moving", [u, p],
                                      [h[np.flatnonzero(structural).tolist()]])
+        if len(self.moving_rows) > m:
+            self._over_constrained(m)
         g = h[self.moving_rows.tolist()]
         nlp = {"x": u, "p": p, "f": ca.sumsqr(u), "g": g}
         self._solver = ca.nlpsol("replan", "sqpmethod", nlp, _SQP_OPTIONS)
         self._n_g = int(g.numel())
         self._zeros_g = np.zeros(self._n_g)
         self._zeros_u = np.zeros(m)
+
+    def _over_constrained(self, m: int) -> None:
+        """More equality components move with the box than it has parameters: generically
+        no new target is reachable, so say which equalities to keep instead of solving."""
+        moving = [self.components[r] for r in self.moving_rows]
+        labels = list(dict.fromkeys(c.equality for c in moving))
+        with_targets = list(dict.fromkeys(c.equality for c in moving
+                                          if isinstance(c.entry, str)))
+        where = str(self.source or "box")
+        raise SpecError(Origin(where, None, "inflate.parameters"),
+                        f"{len(moving)} equality components ({', '.join(labels)}) move with "
+                        f"the box's {m} parameters: more equations than unknowns",
+                        "keep fewer with --equalities NAMES, e.g. --equalities "
+                        f"{','.join(with_targets or labels[:1])} (those whose targets change), "
+                        "or inflate more parameters")
 
     # ------------------------------------------------------------------ helpers
 
@@ -594,7 +617,7 @@ class Replanner:
         if near is None:
             return f"{head}; no reachable target was found near it (the box may be too small)"
         order = names + [n for n in self.target_names if n not in names]
-        best = ", ".join(f"{n} = {_fmt(near.targets[n], _si_unit(kinds.get(n)))}"
+        best = ", ".join(f"{n} = {_exact(near.targets[n], _si_unit(kinds.get(n)))}"
                          for n in order)
         return f"{head}; closest reachable: {best} (use --closest to accept it)"
 

@@ -189,6 +189,34 @@ def test_cli_unreachable_exits_3_and_closest_replans(kick_box: Path, tmp_path: P
     assert doc["box"] == read_json(kick_box)["box"]
 
 
+def test_the_printed_closest_target_round_trips(kick_box: Path, tmp_path: Path) -> None:
+    """The closest target is printed at full precision: pasted back, it is reachable."""
+    run = invoke("replan", str(kick_box), "--set", "ball.x=0.1", "-o",
+                 str(tmp_path / "no.json"))
+    assert run.exit_code == 3
+    match = re.search(r"closest reachable: ball\.x = (\S+) m, ball\.height = (\S+) m",
+                      run.stderr)
+    assert match, run.stderr
+    out = tmp_path / "pasted.json"
+    run = invoke("replan", str(kick_box), "--set", f"ball.x={match[1]}", "--set",
+                 f"ball.height={match[2]}", "-o", str(out))
+    assert run.exit_code == 0, run.stderr
+    doc = read_json(out)
+    assert doc["task"]["targets"] == {"ball.x": float(match[1]),
+                                      "ball.height": float(match[2])}
+
+
+def test_an_over_constrained_replan_names_the_equalities_to_keep(replanner: Replanner,
+                                                                  capfd) -> None:
+    few = replanner.parameters[:3]  # 5 moving equality components, 3 parameters
+    with pytest.raises(SpecError, match="--equalities ball_contact") as err:
+        Replanner(replanner.problem, replanner.x_star, few)
+    assert "more equations than unknowns" in str(err.value)
+    kept = Replanner(replanner.problem, replanner.x_star, few, equalities=["ball_contact"])
+    assert len(kept.moving_rows) <= 3
+    assert "equality constraints" not in capfd.readouterr().err  # no raw CasADi warning
+
+
 def test_cli_replan_then_verify_certifies(kick_box: Path, reachable, tmp_path: Path) -> None:
     out = tmp_path / "replanned.json"
     targets = reachable.targets[0]
