@@ -327,8 +327,8 @@ def atomic_write_files(files: Mapping[Path, bytes], what: str = "file") -> None:
                 fh.write(data)
                 fh.flush()
                 os.fsync(fh.fileno())
-        for tmp, target in staged:
-            os.replace(tmp, target)
+        for tmp, current in staged:
+            os.replace(tmp, current)
         staged, made = [], []
     except OSError as exc:
         raise SpecError(str(current), f"cannot write the {what}: {exc.strerror or exc}",
