@@ -108,7 +108,9 @@ def _output_folder(path: Path, flag: str = "-o") -> Path:
 def _margin_table(title: str, margins: dict[str, Any]) -> Table:
     table = Table(title=title, title_justify="left")
     for col in ("family", "worst margin", "where", "s", "violations"):
-        table.add_column(col, justify="right" if col != "family" else "left")
+        # fold, not ellipsis: the component names its joint in full (q[WAIST_L_LR_joint])
+        table.add_column(col, justify="right" if col != "family" else "left",
+                         overflow="fold", min_width=len(col))
     for family, m in margins.items():
         if family == "samples":
             continue
@@ -328,7 +330,8 @@ def verify(
                   f"intervals, {dense.samples} dense samples", title_justify="left")
     for col in ("family", "largest upper bound", "dense worst margin", "where (t s)",
                 "violating samples"):
-        table.add_column(col, justify="left" if col == "family" else "right")
+        table.add_column(col, justify="left" if col == "family" else "right",
+                         overflow="fold")
     bounds = cert.by_family()
     for family in bounds:
         comp, t = dense.where.get(family, ("-", float("nan")))
@@ -368,7 +371,10 @@ def export(
             raise SpecError(str(result), f"trajectory.duration: {motion.duration:g} s at "
                             f"{rate:g} Hz gives {n} rows, over {MAX_ROWS}", "lower --rate")
         t = np.arange(n) / rate
-        s = t / motion.duration
+        if t[-1] < motion.duration:  # the last row is the motion's end, exactly
+            t = np.append(t, motion.duration)
+            n += 1
+        s = np.minimum(t / motion.duration, 1.0)
         q, qd, qdd = motion.state(s)
         tau, _, _ = motion.dynamics_at(s)
         buf = io.StringIO()
@@ -378,7 +384,9 @@ def export(
             header += [f"{kind}[{j}]" for j in motion.joints]
         writer.writerow(header)
         table = np.vstack([t[None, :], q, qd, qdd, tau]).T
-        writer.writerows([[f"{v:.9g}" for v in row] for row in table])
+        # t at full precision (the last row is t = T exactly); the values to 9 digits.
+        writer.writerows([[repr(float(row[0]))] + [f"{v:.9g}" for v in row[1:]]
+                          for row in table])
         atomic_write_text(out, buf.getvalue(), "CSV file")
     _out.print(f"wrote {out}: {n} rows at {rate:g} Hz, {len(motion.joints)} joints "
                "(rad, rad/s, rad/s^2, N m)")

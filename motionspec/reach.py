@@ -286,7 +286,9 @@ def reach(replanner: Replanner, outputs: Sequence[str], level: float | None = No
             _extremes(replanner, out, y, h_other, level, replan_x, replan, True, outputs),
             *_sample_range(replan, level, band), _outer(e_lo, e_hi, at_level & possible))
         times["ranges"] = time.perf_counter() - start
-    held = tuple(replanner.components[r].name for r in other)
+    # By equality name and axis: a frame's name alone repeats for each instant it is held at.
+    comps = [replanner.components[r] for r in other]
+    held = tuple(f"{c.equality}.{c.name.rsplit('.', 1)[-1]}" for c in comps)
     return ReachResult(outputs, units, held, level, image, image_x, replan, replan_x,
                        enclosure, image_range, replan_range, times)
 

@@ -72,8 +72,10 @@ def kick_plan(tmp_path_factory: pytest.TempPathFactory) -> KickPlan:
 
 @pytest.fixture(scope="session")
 def kick_box(kick_plan: KickPlan, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A certified box around the session's kick plan, inflated with a 20 s budget (a box a
-    little smaller than ``motionspec inflate``'s, still certified)."""
+    """A certified box around the session's kick plan, found with a coarse tolerance (a box
+    a little smaller than ``motionspec inflate``'s, still certified). The tolerance ends the
+    search in seconds; the time budget is only a bound, generous so that a loaded machine
+    (weights and certificates slowed down) still grows a box instead of stopping at 0."""
     import dataclasses
 
     from motionspec.inflate import inflate, inflate_spec
@@ -81,7 +83,7 @@ def kick_box(kick_plan: KickPlan, tmp_path_factory: pytest.TempPathFactory) -> P
 
     plan_path, plan_doc, result = kick_plan
     problem = result.problem
-    spec = dataclasses.replace(inflate_spec(problem), tolerance=0.5, seconds=20.0)
+    spec = dataclasses.replace(inflate_spec(problem), tolerance=0.5, seconds=120.0)
     box = inflate(problem, np.asarray(plan_doc["decision"]["x"], dtype=float), spec)
     assert box.delta > 0 and box.check.status == "certified"
     out = tmp_path_factory.mktemp("box") / "box.json"

@@ -326,16 +326,17 @@ def test_export_csv(kick_plan, tmp_path) -> None:
     assert run.exit_code == 0, (run.stderr, run.exception)
     joints = doc["trajectory"]["joints"]
     T = doc["trajectory"]["duration"]
-    n = math.floor(T * rate) + 1
+    grid = math.floor(T * rate) + 1
     assert abs(T * rate - round(T * rate)) > 1e-6  # not the rounding edge case (see below)
+    n = grid + 1  # the instants k / rate, then t = T itself
     assert one_line(run.stdout).startswith(f"wrote {out}: {n} rows at 250 Hz, 12 joints")
     header, table = _read_csv(out)
     assert header == ["t"] + [f"{kind}[{j}]" for kind in ("q", "qd", "qdd", "tau")
                               for j in joints]
     assert table.shape == (n, 1 + 4 * len(joints))
     t = table[:, 0]
-    np.testing.assert_allclose(t, np.arange(n) / rate, rtol=1e-9, atol=0)
-    assert t[-1] <= T < t[-1] + 1 / rate
+    np.testing.assert_allclose(t[:-1], np.arange(grid) / rate, rtol=1e-9, atol=0)
+    assert t[-1] == T
     q, qd, qdd = joint_state(doc, t / T)
     nj = len(joints)
     for k, ref in enumerate((q, qd, qdd)):
@@ -368,8 +369,10 @@ def test_export_rows_stay_within_the_duration(kick_plan, tmp_path, duration, rat
     assert run.exit_code == 0, (run.stderr, run.exception)
     _, table = _read_csv(out)
     n = _expected_rows(duration, rate)
-    assert len(table) == n
-    assert table[-1, 0] <= duration < table[-1, 0] + 1 / rate
+    ends_on_grid = (n - 1) / rate == duration
+    assert len(table) == n + (not ends_on_grid)  # t = T closes the table exactly
+    assert table[-1, 0] == duration
+    assert table[-2, 0] <= duration < table[-2, 0] + 1 / rate or ends_on_grid
 
 
 @pytest.mark.parametrize("what", ["missing", "garbage", "a directory", "a task file"])
@@ -498,3 +501,11 @@ def test_script_export_of_an_unreadable_urdf_prints_one_line(kick_plan, tmp_path
     line = one_line(run.stderr)
     assert line.startswith(f"error: {source}: robot.urdf: pinocchio cannot read"), line
     assert not out.exists()
+
+
+def test_tables_name_every_component_in_full(kick_plan) -> None:
+    """Narrow terminals fold a long joint name over lines; they never cut it off."""
+    assert "…" not in kick_plan.stdout
+    flat = "".join(kick_plan.stdout.split())
+    problem = kick_plan.result.problem
+    assert any(f"[{joint}]" in flat.replace("│", "") for joint in problem.joints)

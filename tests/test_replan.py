@@ -270,6 +270,10 @@ def test_reach_range_at_3cm_and_enclosure_holds_samples(replanner: Replanner) ->
     for x in r.replan_x:
         holds = np.all((x >= enc.box_lower) & (x <= enc.box_upper), axis=1)
         assert enc.replannable[holds].any()
+    # What the re-plannable set holds is labelled by equality and axis, each once.
+    labels = {eq.label for eq in replanner.problem.equalities}
+    assert r.held and len(set(r.held)) == len(r.held)
+    assert all(h.rsplit(".", 1)[0] in labels for h in r.held), r.held
     # Each end of the NLP range is a real re-plan.
     for x_end in (lo, hi):
         assert replanner.solve({"ball.x": x_end, "ball.height": 0.03}).ok or \
