@@ -92,11 +92,15 @@ class TargetRange:
     upper: float
 
 
-def seed_key(task_sha256: str, targets: Mapping[str, float]) -> str:
-    """The file key of a seed: a hash of the task's SHA-256 and the seed's targets."""
-    text = json.dumps({"task": task_sha256,
-                       "targets": {k: float(v).hex() for k, v in sorted(targets.items())}},
-                      sort_keys=True)
+def seed_key(task_sha256: str, targets: Mapping[str, float],
+             equalities: Sequence[str] | None = None) -> str:
+    """The file key of a seed: a hash of the task's SHA-256 and the seed's targets (and of
+    the equalities re-planning keeps, when not all: its reach file depends on them)."""
+    what: dict[str, Any] = {"task": task_sha256,
+                            "targets": {k: float(v).hex() for k, v in sorted(targets.items())}}
+    if equalities:
+        what["equalities"] = sorted(equalities)
+    text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -134,7 +138,8 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
     ``job`` (plain data, so it travels to any worker): ``task`` (path), ``folder`` (the
     atlas DIR), ``key``, ``seed`` ({target: SI value}), ``initial`` (X to warm-start IPOPT
     from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
-    targets), ``grid`` (grid targets, rows). A box file already in the folder is reused
+    targets), ``grid`` (grid targets, rows), ``equalities`` (those re-planning keeps; None:
+    all). A box file already in the folder is reused
     (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets the
     box re-plans (``covered``, indices), its X* and its outer hull (:func:`_outer`)."""
     from motionspec.inflate import inflate, inflate_spec
@@ -169,7 +174,7 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
             return record | _failed(paths["failed"], f"the box of {key} is not certified")
         write_json(box_doc, paths["box"])
     # Trusted only through the replay of its certificate, like every other box file.
-    replanner = Replanner.from_file(paths["box"])
+    replanner = Replanner.from_file(paths["box"], equalities=job.get("equalities"))
     names = tuple(job["names"])
     if not paths["reach"].is_file():
         found = reach(replanner, names, samples=REACH_SAMPLES, replan_samples=REACH_SAMPLES,
@@ -339,13 +344,14 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                 workers: int, scheduler: str | None = None, max_boxes: int = 20,
                 seconds: float | None = None, box_seconds: float = 60.0,
                 points: Sequence[int] | None = None, batch: int | None = None,
+                equalities: Sequence[str] | None = None,
                 progress: Progress | None = None) -> dict[str, Any]:
     """Build (or resume) the atlas of ``task_path`` over ``ranges`` into ``folder``.
 
     Seeds are Dask tasks (:func:`build_seed`) on a LocalCluster of ``workers`` processes or
     on the cluster at ``scheduler``; ``batch`` seeds per round (default: ``workers``),
-    ``max_boxes`` seeds in all, new rounds only within ``seconds``. Writes and returns the
-    ``atlas.json`` document.
+    ``max_boxes`` seeds in all, new rounds only within ``seconds``; re-planning keeps
+    ``equalities`` (default: all). Writes and returns the ``atlas.json`` document.
     """
     from distributed import as_completed
 
@@ -360,6 +366,12 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     check_ranges(ranges, task.targets)
     problem = compile_task(task)
     inflate_spec(problem)  # a task without inflate: is bad input, before any cluster starts
+    labels = [eq.label for eq in problem.equalities]
+    for name in equalities or ():
+        if name not in labels:
+            raise SpecError("--equalities", f"unknown equality {name!r}",
+                            f"name one of {', '.join(labels)}")
+    equalities = sorted(equalities) if equalities else None
     say("compiling the task's kernels once, into the kernel cache the workers load from")
     build_kernels(problem.point_function, task.solver.compile)
     points = list(points or default_points(ranges))
@@ -392,7 +404,8 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                 target = {n: float(v) for n, v in zip(names, grid[i], strict=True)}
                 jobs.append({
                     "task": str(Path(task_path).resolve()), "folder": str(folder.resolve()),
-                    "key": seed_key(task.sha256, target), "seed": target,
+                    "key": seed_key(task.sha256, target, equalities), "seed": target,
+                    "equalities": equalities,
                     "initial": None if source is None else state.boxes[source]["x"],
                     "box_seconds": box_seconds, "names": names, "grid": grid.tolist()})
             # key=: one task per seed in the scheduler, even if submitted twice; retries=: a
@@ -424,7 +437,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
             doc = atlas_document(task, task_path, ranges, points, state, folder, {
                 "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
                 "batch": batch, "workers": workers, "scheduler": scheduler,
-                "rounds": rounds, "elapsed": round(time.perf_counter() - start, 3)})
+                "rounds": rounds, "elapsed": round(time.perf_counter() - start, 3)}, equalities)
             write_atlas(doc, folder / "atlas.json")
             say(f"{len(state.boxes)} boxes, {len(state.failed)} failed seeds, coverage "
                 f"{state.share:.1%} of {len(grid)} grid targets")
@@ -432,7 +445,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
         doc = atlas_document(task, task_path, ranges, points, state, folder, {
             "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
             "batch": batch, "workers": workers, "scheduler": scheduler, "rounds": rounds,
-            "elapsed": round(time.perf_counter() - start, 3)})
+            "elapsed": round(time.perf_counter() - start, 3)}, equalities)
         write_atlas(doc, folder / "atlas.json")
     return doc
 
@@ -458,7 +471,8 @@ def check_ranges(ranges: Sequence[TargetRange], targets: Mapping[str, float]) ->
 
 def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
                    points: Sequence[int], state: _State, folder: Path,
-                   build: dict[str, Any]) -> dict[str, Any]:
+                   build: dict[str, Any],
+                   equalities: Sequence[str] | None = None) -> dict[str, Any]:
     """The ``atlas.json`` document (``schemas/atlas.schema.json``)."""
     from motionspec.result import _relative
 
@@ -475,6 +489,7 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
                  "sha256": task.sha256},
         "ranges": [{"name": r.name, "lower": r.lower, "upper": r.upper,
                     "points": int(n)} for r, n in zip(ranges, points, strict=True)],
+        "equalities": list(equalities) if equalities else None,
         "boxes": [{"key": b["key"], "seed": b["seed"], "box_file": rel(b["key"], "box"),
                    "reach_file": rel(b["key"], "reach"), "plan_file": rel(b["key"], "plan"),
                    "delta": b["delta"], "covered": b["covered"],
@@ -595,7 +610,8 @@ class Atlas:
     @classmethod
     def from_dir(cls, folder: str | Path, equalities: Sequence[str] | None = None) -> Atlas:
         """Read ``folder/atlas.json`` (checked against its schema) and the task it names
-        (checked against the SHA-256 it recorded); no box is opened yet."""
+        (checked against the SHA-256 it recorded); no box is opened yet. Re-planning keeps
+        ``equalities`` (default: those the atlas was built with)."""
         from motionspec.result import load_json_file
         from motionspec.spec import load_task
 
@@ -614,7 +630,7 @@ class Atlas:
             raise SpecError(Origin(str(path), None, "task.file"),
                             f"{task_file} changed since the atlas was built",
                             "rebuild the atlas")
-        return cls(folder, doc, load_task(task_file), equalities)
+        return cls(folder, doc, load_task(task_file), equalities or doc.get("equalities"))
 
     def replanner(self, k: int) -> Any:
         """The re-planner of box ``k``, built (certificate replayed) on first use."""

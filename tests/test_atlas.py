@@ -206,6 +206,15 @@ def test_bad_range(value: str, says: str, tmp_path: Path) -> None:
     assert not out.exists()
 
 
+def test_unknown_equality(tmp_path: Path) -> None:
+    out = tmp_path / "atlas"
+    run = _motionspec("atlas", str(KICK), *RANGES, "--equalities", "ball_kontact", "-o",
+                      str(out), timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and "unknown equality 'ball_kontact'" in run.stderr
+    assert not out.exists()
+
+
 def test_seeds_follow_the_coverage() -> None:
     """Without coverage: the task's own target first, then far targets; with coverage: the
     uncovered targets nearest the covered ones, warm-started from the box covering them."""
@@ -228,6 +237,7 @@ def test_seeds_follow_the_coverage() -> None:
 
 def test_seed_keys() -> None:
     a = seed_key("0" * 64, {"ball.x": 0.01, "ball.height": 0.03})
+    assert a != seed_key("0" * 64, {"ball.x": 0.01, "ball.height": 0.03}, ["ball_contact"])
     assert a == seed_key("0" * 64, {"ball.height": 0.03, "ball.x": 0.01})
     assert a != seed_key("0" * 64, {"ball.x": 0.01, "ball.height": 0.0300001})
     assert a != seed_key("1" * 64, {"ball.x": 0.01, "ball.height": 0.03})
