@@ -670,6 +670,9 @@ def atlas(
         max=10_000)] = None,
     batch: Annotated[int | None, typer.Option(
         help="seeds per round (default: the number of workers)", min=1, max=10_000)] = None,
+    equalities: Annotated[str | None, typer.Option(
+        help="comma-separated task equalities re-planning keeps (default: all), e.g. "
+             "--equalities ball_contact (the seed's re-planning)")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Cover a range of targets with certified boxes (plan, certify, inflate, reach per
@@ -693,7 +696,8 @@ def atlas(
         with _progress(quiet) as say:
             doc = build_atlas(task, parsed, folder, workers=n_workers, scheduler=scheduler,
                               max_boxes=max_boxes, seconds=seconds, box_seconds=box_seconds,
-                              points=points, batch=batch, progress=say)
+                              points=points, batch=batch,
+                              equalities=_names(equalities), progress=say)
         if not doc["boxes"]:
             from motionspec.errors import SolveError
 
