@@ -88,9 +88,8 @@ def _digest_file(library: Path) -> Path:
     return library.with_name(library.name + ".sha256")
 
 
-def _fingerprint(library: Path) -> str:
+def _fingerprint(data: bytes) -> str:
     """``"<size> <sha256>"`` of a library's bytes, as written beside it."""
-    data = library.read_bytes()
     return f"{len(data)} {hashlib.sha256(data).hexdigest()}"
 
 
@@ -107,7 +106,7 @@ def _intact(library: Path) -> bool:
         size = library.stat().st_size
         if len(recorded) != 2 or recorded[0] != str(size):
             return False  # cheap check first: no hashing of a file of the wrong size
-        return _fingerprint(library).split() == recorded
+        return _fingerprint(library.read_bytes()).split() == recorded
     except (OSError, UnicodeDecodeError):
         return False
 
@@ -206,8 +205,7 @@ def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
             # The library first, then its digest: a reader that finds a library without a
             # matching digest rebuilds it rather than trusting it.
             _publish(data, library)
-            digest = f"{len(data)} {hashlib.sha256(data).hexdigest()}\n"
-            _publish(digest.encode("ascii"), _digest_file(library))
+            _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(library))
         except OSError as exc:
             # The folder was writable a moment ago (disk full, removed): use this build once.
             warnings.warn(f"kernel cache {folder}: cannot store {library.name} "
