@@ -87,25 +87,26 @@ def _peak_torque(kick_plan) -> tuple[str, float]:
     return problem.joints[j], float(np.abs(tau[:, j]).max())
 
 
-def test_verify_against_another_task_names_the_violated_term(kick_plan, tmp_path) -> None:
+def _verify_against(kick_plan, folder, name: str, limit: float):
     from typer.testing import CliRunner
 
     from motionspec.cli import app
 
-    joint, peak = _peak_torque(kick_plan)
-    tight = task_copy(tmp_path, "- {type: joint_torque}",
-                      f"- {{name: tight_torque, type: joint_torque, "
-                      f"limits: {{{joint}: {peak - 0.05!r} N m}}}}", name="tight.yaml")
-    run = CliRunner().invoke(app, ["verify", str(kick_plan.path), "--task", str(tight),
-                                   "--samples", "2000"])
+    joint, _ = _peak_torque(kick_plan)
+    task = task_copy(folder, "- {type: joint_torque}",
+                     f"- {{name: {name}, type: joint_torque, limits: {{{joint}: {limit!r} N m}}}}",
+                     name=f"{name}.yaml")
+    return CliRunner().invoke(app, ["verify", str(kick_plan.path), "--task", str(task),
+                                    "--samples", "2000"])
+
+
+def test_verify_against_another_task_names_the_violated_term(kick_plan, tmp_path) -> None:
+    _, peak = _peak_torque(kick_plan)
+    run = _verify_against(kick_plan, tmp_path, "tight_torque", peak - 0.05)
     assert run.exit_code == 1, run.stdout + run.stderr
     assert "not proven: tight_torque" in run.stdout
     assert "tight_torque" in run.stdout.split("re-checked terms (")[1]
-    loose = task_copy(tmp_path, "- {type: joint_torque}",
-                      f"- {{name: loose_torque, type: joint_torque, "
-                      f"limits: {{{joint}: {peak + 0.05!r} N m}}}}", name="loose.yaml")
-    run = CliRunner().invoke(app, ["verify", str(kick_plan.path), "--task", str(loose),
-                                   "--samples", "2000"])
+    run = _verify_against(kick_plan, tmp_path, "loose_torque", peak + 0.05)
     assert run.exit_code == 0, run.stdout + run.stderr
 
 

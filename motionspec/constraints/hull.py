@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from motionspec.constraints.base import Inequality, LinearRows
+
+
+def joint_entries(term: Inequality, vector: ca.SX) -> ca.SX:
+    """The entries of a per-planned-joint ``vector`` (q, qd) for the term's joints, in its
+    order: what sampling and reports read of a hull term (its rows are what is enforced)."""
+    return ca.vertcat(*[vector[term.ctx.joints.index(j)] for j in term.joints])
 
 
 def hull_rows(term: Inequality, deriv: int, scale_by_duration: bool,

@@ -9,7 +9,7 @@ import numpy as np
 
 from motionspec.constraints._schema import JOINTS, interval
 from motionspec.constraints.base import Inequality, LinearRows, State
-from motionspec.constraints.hull import hull_rows
+from motionspec.constraints.hull import hull_rows, joint_entries
 
 
 class JointPosition(Inequality):
@@ -44,8 +44,7 @@ class JointPosition(Inequality):
 
     def state_values(self, state: State) -> ca.SX:
         """Joint angles (rad), for sampling and reports (the hull rows are enforced)."""
-        idx = [self.ctx.joints.index(j) for j in self.joints]
-        return ca.vertcat(*[state.q[i] for i in idx])
+        return joint_entries(self, state.q)
 
     def linear_rows(self, shrink: float = 0.0) -> LinearRows:
         return hull_rows(self, deriv=0, scale_by_duration=False, shrink=shrink)

@@ -9,7 +9,7 @@ import numpy as np
 
 from motionspec.constraints._schema import JOINTS, quantity
 from motionspec.constraints.base import Inequality, LinearRows, State
-from motionspec.constraints.hull import hull_rows
+from motionspec.constraints.hull import hull_rows, joint_entries
 
 
 class JointVelocity(Inequality):
@@ -46,8 +46,7 @@ class JointVelocity(Inequality):
 
     def state_values(self, state: State) -> ca.SX:
         """Joint velocities (rad/s), for sampling and reports (the hull rows are enforced)."""
-        idx = [self.ctx.joints.index(j) for j in self.joints]
-        return ca.vertcat(*[state.qd[i] for i in idx])
+        return joint_entries(self, state.qd)
 
     def linear_rows(self, shrink: float = 0.0) -> LinearRows:
         return hull_rows(self, deriv=1, scale_by_duration=True, shrink=shrink)
