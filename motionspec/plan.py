@@ -91,10 +91,12 @@ def plan(task: TaskSpec, progress: Progress | None = None, points: int | None = 
 
     n = points or task.backend.points
     samples = grid_samples(n, problem.time_breaks)
-    say(f"building the NLP ({problem.n_x} parameters, {n} grid points; the first run of a "
-        "task compiles its kernels, about a minute)")
+    say(f"building the NLP ({problem.n_x} parameters, {n} grid points)")
     start = time.perf_counter()
-    kernels = build_kernels(problem.point_function, task.solver.compile)
+    # A first run does not wait for the compiler: it solves interpreted (same X) while a
+    # detached process compiles the kernels for the next run.
+    kernels = build_kernels(problem.point_function, task.solver.compile, background=True,
+                            progress=say)
     nlp = build_nlp(problem, samples, kernels)
     solver = IpoptSolver.build(nlp, task.solver)
     times["build"] = time.perf_counter() - start
@@ -160,6 +162,7 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
     # is left at its limit (restricting a row that an equality pins near its bound, such
     # as a foot's clearance at lift-off, would make the NLP infeasible for nothing).
     restricted = np.zeros(n_values, dtype=bool)
+    grown = np.zeros(n_values)  # restriction added where enclosures over-estimated
     while True:
         t0 = time.perf_counter()
         last = len(rounds) + 1 >= settings.sip_rounds or t0 >= deadline
@@ -191,9 +194,11 @@ def _semi_infinite(problem: Problem, kernels: Kernels, x: np.ndarray, cost: floa
             added = sip.tighten(problem, cert, grid)
         else:
             if cert is not None:
-                brackets += sip.certificate_brackets(problem, cert, grid.samples)
+                unproven = sip.certificate_brackets(problem, cert, grid.samples)
+                grown += (1.0 + sip.TIGHTEN_SLACK) * sip.overestimates(unproven, n_values)
+                brackets += unproven
             restricted[[b.component for b in brackets]] = True
-            eps = np.where(restricted, eps, 0.0)
+            eps = np.where(restricted, eps + grown, 0.0)
             grid.restrict(eps)
             added = sip.exchange(problem, x, brackets, grid, eps)
         if not added:

@@ -22,10 +22,11 @@ overshoots beside it). The methods here, selected by ``solver.sip``:
 - ``tighten``: the earlier heuristic: sampled violations are added, over-estimated intervals
   get their midpoint tightened by 1.5x the excess.
 
-Where the certificate fails although the sampled maximum is inside the restricted bound
-(the enclosure over-estimates by more than ``eps``), the restriction at the maximiser grows
-by 1.5x the certificate's excess; a restricted NLP IPOPT cannot solve halves ``eps``
-(:func:`motionspec.plan.plan` drives the rounds).
+Where the certificate fails although the samples keep the limit (the enclosure
+over-estimates by more than ``eps``), that row's restriction grows by 1.5x the largest such
+excess, at every grid instant: a loose enclosure over-estimates wherever the row comes near
+its limit, not only where it failed first. A restricted NLP IPOPT cannot solve halves
+``eps`` (:func:`motionspec.plan.plan` drives the rounds).
 """
 
 from __future__ import annotations
@@ -93,16 +94,24 @@ class Grid:
         restriction of the right-hand side)."""
         self.tightening = np.maximum(self.tightening, eps[None, :])
 
-    def add(self, s: float, row: np.ndarray) -> bool:
-        """Add instant ``s`` with restriction ``row`` (an instant already on the grid gets
-        the larger of its restriction and ``row``); False when nothing changed."""
+    def index(self, s: float) -> int | None:
+        """The grid instant at ``s`` (within S_TOL), if there is one."""
         k = int(np.searchsorted(self.samples, s))
         for j in (k - 1, k):
             if 0 <= j < len(self.samples) and abs(self.samples[j] - s) < S_TOL:
-                if (row <= self.tightening[j]).all():
-                    return False
-                self.tightening[j] = np.maximum(self.tightening[j], row)
-                return True
+                return j
+        return None
+
+    def add(self, s: float, row: np.ndarray) -> bool:
+        """Add instant ``s`` with restriction ``row`` (an instant already on the grid gets
+        the larger of its restriction and ``row``); False when nothing changed."""
+        j = self.index(s)
+        if j is not None:
+            if (row <= self.tightening[j]).all():
+                return False
+            self.tightening[j] = np.maximum(self.tightening[j], row)
+            return True
+        k = int(np.searchsorted(self.samples, s))
         self.samples = np.insert(self.samples, k, s)
         self.tightening = np.insert(self.tightening, k, row, axis=0)
         return True
@@ -185,44 +194,56 @@ def sampled_brackets(problem: Problem, x: np.ndarray, eps: np.ndarray, samples: 
 
 def certificate_brackets(problem: Problem, cert: Certificate, samples: np.ndarray
                          ) -> list[Bracket]:
-    """One bracket per (grid cell, value component) holding unproven leaves of the
-    certificate, with the largest excess found there in the component's unit (0 for a
-    sampled violation). Cell ``k`` is [samples[k], samples[k + 1]]."""
+    """Where the certificate failed, one bracket per (grid cell, value component): for a
+    sampled violation the whole cell (the violation peaks somewhere between the grid
+    instants), else the cell's worst unproven leaf (the maximiser that matters is where the
+    enclosure over-estimates), with its excess in the component's unit. Cell ``k`` is
+    [samples[k], samples[k + 1]]."""
     meta = problem.certificate_function[1]
-    cells: dict[tuple[int, int], float] = {}
+    cells: dict[tuple[int, int], Bracket] = {}
 
-    def note(a: float, b: float, row: int, excess: float) -> None:
+    def note(a: float, b: float, row: int, over: float, whole_cell: bool) -> None:
         k = int(np.clip(np.searchsorted(samples, 0.5 * (a + b)) - 1, 0, len(samples) - 2))
         key = (k, meta.component[row])
+        if whole_cell:
+            a, b = float(samples[k]), float(samples[k + 1])
         # The contact row (fz >= f_min) has no conversion to its component (scale 0).
-        cells[key] = max(cells.get(key, 0.0), excess * meta.scale[row])
+        over = over * meta.scale[row]
+        known = cells.get(key)
+        if known is None or (known.over > 0 and (whole_cell or over > known.over)):
+            cells[key] = Bracket(meta.component[row], a, b, over)
 
     leaves = cert.leaves
     for s, row, _excess, _x in cert.violations:
         j = int(np.clip(np.searchsorted(leaves[:, 0], s, side="right") - 1, 0,
                         len(leaves) - 1))
-        note(float(leaves[j, 0]), float(leaves[j, 1]), row, 0.0)
+        note(float(leaves[j, 0]), float(leaves[j, 1]), row, 0.0, True)
     for a, b, row, excess in cert.overestimated:
-        note(a, b, row, excess)
-    return [Bracket(c, float(samples[k]), float(samples[k + 1]), over)
-            for (k, c), over in sorted(cells.items())]
+        note(a, b, row, excess, False)
+    return [cells[key] for key in sorted(cells)]
 
 
 def exchange(problem: Problem, x: np.ndarray, brackets: list[Bracket], grid: Grid,
              eps: np.ndarray) -> int:
-    """Add the local maximiser of each bracket's component to ``grid``, held ``eps``
-    inside the limits; where the certificate failed although the maximiser is inside the
-    restricted bound (the enclosure over-estimates past ``eps``), held 1.5x the excess
-    further. Returns how many instants were added or tightened."""
+    """Add the local maximiser of each bracket's component to ``grid``, held ``eps`` inside
+    the limits. Returns how many instants were added or tightened."""
     changed = 0
     for br in brackets:
-        s_star, h_star = local_maximiser(problem, x, br.component, br.a, br.b)
+        s_star, _ = local_maximiser(problem, x, br.component, br.a, br.b)
         row = np.zeros(grid.tightening.shape[1])
         row[br.component] = eps[br.component]
-        if h_star <= -eps[br.component] and br.over > 0:
-            row[br.component] += br.over * (1.0 + TIGHTEN_SLACK)
         changed += grid.add(s_star, row)
     return changed
+
+
+def overestimates(brackets: list[Bracket], n_values: int) -> np.ndarray:
+    """Per value component, the largest excess of an enclosure over a stretch where the
+    samples kept the limit (0 where none): the restriction must grow by about that much
+    for the enclosure to prove the row there."""
+    out = np.zeros(n_values)
+    for br in brackets:
+        out[br.component] = max(out[br.component], br.over)
+    return out
 
 
 def tighten(problem: Problem, cert: Certificate, grid: Grid) -> int:
