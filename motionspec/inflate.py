@@ -26,6 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import jsonschema
 import numpy as np
 
@@ -57,8 +58,11 @@ class InflateSpec:
     max_pieces: int = 4_000
 
 
-def inflate_spec(problem: Problem) -> InflateSpec:
-    """Parse and check ``inflate:`` of the task (errors name the task file and field)."""
+def inflate_spec(problem: Problem, x_star: np.ndarray | None = None) -> InflateSpec:
+    """Parse and check ``inflate:`` of the task (errors name the task file and field).
+
+    ``parameters: {auto: k}`` is resolved at ``x_star`` (:func:`auto_parameters`).
+    """
     task = problem.task
     raw = task.raw.get("inflate")
     where = str(task.file)
@@ -76,6 +80,11 @@ def inflate_spec(problem: Problem) -> InflateSpec:
 
     indices, labels = resolve_inflate(raw, problem.joints, task.robot.groups,
                                       problem.basis.n_free, fail, task.posture)
+    if isinstance(raw["parameters"], dict):
+        if x_star is None:
+            raise fail(("inflate", "parameters", "auto"), "auto parameters are chosen at X*",
+                       "call inflate_spec(problem, x_star)")
+        indices, labels = auto_parameters(problem, x_star, int(raw["parameters"]["auto"]))
     opts = {k: raw[k] for k in ("weights", "backend", "tolerance", "intervals", "seconds",
                                 "max_pieces") if k in raw}
     return InflateSpec(indices, labels, **opts)
@@ -228,12 +237,11 @@ def distance_weights(problem: Problem, x_star: np.ndarray, indices, limit: float
     return out[0], out[1]
 
 
-def linearized_weights(problem: Problem, x_star: np.ndarray,
-                       indices) -> tuple[np.ndarray, np.ndarray]:
-    """Maximum-volume box inside the feasible set linearised at X* (sampled Jacobians)."""
-    import casadi as ca
-    import cvxpy as cp
-
+def linear_model(problem: Problem, x_star: np.ndarray,
+                 indices) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``a @ dX <= b`` of the feasible set linearised at X* over ``X[indices]``: the
+    pointwise bounds at 201 instants (their Jacobians) and the hull rows, both sides of
+    each finite bound; ``b`` is each row's slack at X*."""
     from motionspec.sip.nlp import lift_matrix
 
     s = np.linspace(0.0, 1.0, 201)
@@ -254,11 +262,21 @@ def linearized_weights(problem: Problem, x_star: np.ndarray,
             rhs.append(b[keep])
     for term in problem.linear:
         lr = term.linear_rows()
-        rows.append(lr.A[:, idx])
-        rhs.append(lr.upper - lr.A @ x_star)
-    a = np.vstack(rows)
-    b = np.concatenate(rhs)
-    wm, wp = cp.Variable(len(idx), nonneg=True), cp.Variable(len(idx), nonneg=True)
+        for a, bound, sign in ((lr.A, lr.upper, 1.0), (-lr.A, lr.lower, -1.0)):
+            keep = np.isfinite(bound)
+            rows.append(a[keep][:, idx])
+            rhs.append(sign * bound[keep] - a[keep] @ x_star)
+    return np.vstack(rows), np.concatenate(rhs)
+
+
+def linearized_weights(problem: Problem, x_star: np.ndarray,
+                       indices) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum-volume box inside the feasible set linearised at X* (sampled Jacobians)."""
+    import cvxpy as cp
+
+    a, b = linear_model(problem, x_star, indices)
+    n = len(list(indices))
+    wm, wp = cp.Variable(n, nonneg=True), cp.Variable(n, nonneg=True)
     ap, an = np.maximum(a, 0), np.maximum(-a, 0)
     prob = cp.Problem(cp.Maximize(cp.sum(cp.log(wm + wp))),
                       [ap @ wp + an @ wm <= np.maximum(b, 0), wm <= 1, wp <= 1])
@@ -267,6 +285,59 @@ def linearized_weights(problem: Problem, x_star: np.ndarray,
         raise SpecError("inflate.weights", "the linearised box problem has no solution",
                         "use weights: distance")
     return np.maximum(wm.value, 1e-9), np.maximum(wp.value, 1e-9)
+
+
+#: Room (rad) along an axis is counted up to this: past it the linearisation says nothing.
+AUTO_ROOM_CAP = 0.5
+#: A column that changes a target row's rank by less than this (relative) adds no direction.
+AUTO_RANK_TOL = 1e-6
+
+
+def auto_parameters(problem: Problem, x_star: np.ndarray,
+                    k: int) -> tuple[tuple[int, ...], tuple[str, ...]]:
+    """The ``k`` free coefficients that move the task's targets furthest before a limit.
+
+    For each coefficient, how far the targets' equality outputs move per unit of it (their
+    Jacobian at X*) times the room the linearised constraints leave along it (both signs,
+    capped at :data:`AUTO_ROOM_CAP`): a coefficient that moves the ball but sits on a limit
+    scores nothing. The first picks also raise the rank of the targets' Jacobian, so that
+    the box's re-plannable set has the dimension of the targets; the rest go by score.
+    Coefficients a fixed ``posture:`` holds are never picked.
+    """
+    from motionspec.replan import residual_graph
+
+    fixed = set(problem.fixed_entries())
+    cols = np.array([i for i in range(1, problem.n_x) if i not in fixed], dtype=int)
+    u, p, h, comps = residual_graph(problem, x_star, cols, np.ones(len(cols)))
+    target_rows = [r for r, c in enumerate(comps) if isinstance(c[3], str)]
+    if not target_rows:
+        raise SpecError(Origin(str(problem.task.file), None, "inflate.parameters.auto"),
+                        "no equality of the task names a target", "list the parameters")
+    t0 = problem.targets().values
+    jac = np.asarray(ca.Function("j", [u, p], [ca.jacobian(h, u)])(np.zeros(len(cols)), t0))
+    jt = jac[target_rows]
+    a, b = linear_model(problem, x_star, cols)
+    b = np.maximum(b, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(a > 0, b[:, None] / a, np.inf).min(axis=0)
+        down = np.where(a < 0, b[:, None] / -a, np.inf).min(axis=0)
+    room = np.minimum(up, AUTO_ROOM_CAP) + np.minimum(down, AUTO_ROOM_CAP)
+    score = np.linalg.norm(jt, axis=0) * room
+    chosen: list[int] = []
+    rank_needed = np.linalg.matrix_rank(jt, tol=AUTO_RANK_TOL * max(np.abs(jt).max(), 1e-300))
+    for _ in range(k):
+        rest = [c for c in np.argsort(-score) if c not in chosen]
+        pick = rest[0]
+        if len(chosen) < rank_needed:
+            base = np.linalg.matrix_rank(jt[:, chosen]) if chosen else 0
+            raising = [c for c in rest if score[c] > 0 and np.linalg.matrix_rank(
+                jt[:, [*chosen, c]], tol=AUTO_RANK_TOL * np.abs(jt).max()) > base]
+            pick = raising[0] if raising else pick
+        chosen.append(int(pick))
+    n_free = problem.basis.n_free
+    indices = tuple(int(cols[c]) for c in chosen)
+    labels = tuple(f"{problem.joints[(i - 1) // n_free]}[{(i - 1) % n_free}]" for i in indices)
+    return indices, labels
 
 
 @dataclass
@@ -303,7 +374,7 @@ def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = Non
     """
     say = progress or (lambda _m: None)
     start = time.perf_counter()
-    spec = spec or inflate_spec(problem)
+    spec = spec or inflate_spec(problem, x_star)
     deadline = start + spec.seconds
     backend = registry.backends().get(spec.backend)(problem, problem.task.backend.options)
     idx = np.asarray(spec.indices)

@@ -110,3 +110,47 @@ def test_box_document_contract(kick_plan, kick, tmp_path):
     lo, hi = box.bounds()
     assert tied[0]["lower"] == lo[i] and tied[0]["upper"] == hi[i]
     assert json.loads(out.read_text())["kind"] == "box"
+
+
+def test_auto_parameters_are_planned_coefficients_that_move_the_targets(kick) -> None:
+    import casadi as ca
+
+    from motionspec.inflate import auto_parameters
+    from motionspec.replan import residual_graph
+
+    problem, x_star = kick
+    indices, labels = auto_parameters(problem, x_star, 6)
+    assert len(indices) == len(set(indices)) == 6
+    assert all(1 <= i < problem.n_x for i in indices)  # coefficients, not T
+    n_free = problem.basis.n_free
+    for i, label in zip(indices, labels, strict=True):
+        assert label == f"{problem.joints[(i - 1) // n_free]}[{(i - 1) % n_free}]"
+    # The targets' outputs move in every direction with the chosen coefficients alone.
+    u, p, h, comps = residual_graph(problem, x_star, np.array(indices), np.ones(6))
+    rows = [r for r, c in enumerate(comps) if isinstance(c[3], str)]
+    jac = np.asarray(ca.Function("j", [u, p], [ca.jacobian(h, u)])(
+        np.zeros(6), problem.targets().values))[rows]
+    assert np.linalg.matrix_rank(jac) == len(rows) == 2
+    # A coefficient on a limit (no room either way) is never worth its place: every pick
+    # moves a target.
+    assert (np.linalg.norm(jac, axis=0) > 0).all()
+
+
+@pytest.mark.parametrize("section,message", [
+    ("{auto: 100}", "coefficients asked"),
+    ("{auto: 0}", "auto"),
+    ("{auto: 2, extra: 1}", "extra"),
+])
+def test_auto_parameters_are_validated(tmp_path, section, message) -> None:
+    from conftest import task_copy
+    from typer.testing import CliRunner
+
+    from motionspec.cli import app
+
+    task = task_copy(tmp_path, name="auto.yaml")
+    text = task.read_text()
+    start, end = text.index("  parameters:"), text.index("  weights:")
+    task.write_text(f"{text[:start]}  parameters: {section}\n{text[end:]}")
+    run = CliRunner().invoke(app, ["validate", str(task)])
+    assert run.exit_code == 2, run.stdout
+    assert "inflate.parameters" in run.stderr and message in run.stderr, run.stderr

@@ -979,6 +979,14 @@ def resolve_inflate(
     indices: list[int] = []
     labels: list[str] = []
     first: dict[int, int] = {}
+    if isinstance(raw["parameters"], Mapping):  # {auto: k}: chosen at X*, by inflate
+        k = int(raw["parameters"]["auto"])
+        free = len(joints) * n_free - len(_fixed_indices(posture, joints, n_free))
+        if k > free:
+            raise fail((*base, "auto"), f"{k} coefficients asked, {free} can move",
+                       f"use 1 .. {free}")
+        _check_weights(raw, k, tuple(f"auto[{i}]" for i in range(k)), fail)
+        return (), ()
 
     def add(i: int, label: str, k: int) -> None:
         if i in first:
@@ -1031,6 +1039,23 @@ def resolve_inflate(
                     raise fail((*base, k, "index"), f"{name}[{i}] is q at the {fixed[i]}, "
                                f"which posture.{fixed[i]} fixes", "move another coefficient")
                 add(1 + list(joints).index(name) * n_free + i, f"{name}[{i}]", k)
+    _check_weights(raw, len(indices), tuple(labels), fail)
+    return tuple(indices), tuple(labels)
+
+
+def _fixed_indices(posture: PostureSpec | None, joints: Sequence[str], n_free: int) -> set[int]:
+    """Entries of X that ``posture:`` fixes (first / last free coefficient of a joint)."""
+    out: set[int] = set()
+    for i, end in ((0, "start"), (n_free - 1, "end")):
+        angles = getattr(posture, end, None) or {}
+        out |= {1 + list(joints).index(j) * n_free + i for j in angles if j in joints}
+    return out
+
+
+def _check_weights(raw: Mapping[str, Any], n: int, labels: tuple[str, ...],
+                   fail: ErrorAt) -> None:
+    """Explicit weights: values, or lower and upper, one per parameter; the backend."""
+    indices = range(n)
     weights = raw.get("weights")
     if isinstance(weights, Mapping):
         if "values" in weights and len(weights) > 1:
@@ -1047,7 +1072,6 @@ def resolve_inflate(
                            f"{_listing(labels)}")
     if "backend" in raw:
         _backend_name(raw["backend"], ("inflate", "backend"), fail, verified=True)
-    return tuple(indices), tuple(labels)
 
 
 def load_task(
