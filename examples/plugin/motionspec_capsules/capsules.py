@@ -100,8 +100,9 @@ def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float
 
     - the four edges (s = 0, s = 1, t = 0, t = 1): the minimum of a convex parabola over
       [0, 1], at its clamped vertex (an envelope, hence C1);
-    - the interior: the unconstrained minimum ``|w|^2 - (vv d^2 - 2 b d e + uu e^2) / det``
-      (``det = uu vv - b^2``) plus ``(uu + vv) * (outside(s*)^2 + outside(t*)^2)``, where
+    - the interior: the unconstrained minimum, the two lines' squared distance
+      ``(w.n)^2 / det`` (``n = u x v``, ``det = |n|^2 = uu vv - b^2``), plus
+      ``(uu + vv) * (outside(s*)^2 + outside(t*)^2)``, where
       ``(s*, t*)`` is the unconstrained minimiser: the penalty vanishes when it lies in the
       square (the candidate is then the minimum) and otherwise bounds from above how much
       ``f`` grows from the vertex to the clamped point (``uu + vv`` bounds the Hessian's
@@ -134,13 +135,17 @@ def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float
     nearest_edge = edges[0]
     for edge in edges[1:]:
         nearest_edge = _min(nearest_edge, edge)
-    det = uu * vv - b * b
+    # Cross-product forms (Lagrange's identity: |u x v|^2 = uu vv - b^2): sums of squares
+    # instead of differences of near-equal terms, so their enclosures stay tight, and det's
+    # stays away from 0 unless the axes really are near parallel.
+    n = ca.cross(u, v)
+    det = ca.dot(n, n)
     floor = _PARALLEL * uu * vv
     if parallel_guard:  # no division by a vanishing det; the edges decide below the floor
         det = floor + _positive_part(det - floor)
-    s_star = (b * e - vv * d) / det
-    t_star = (uu * e - b * d) / det
-    unconstrained = ww - (vv * d * d - 2 * b * d * e + uu * e * e) / det
+    s_star = -ca.dot(ca.cross(w, v), n) / det
+    t_star = -ca.dot(ca.cross(w, u), n) / det
+    unconstrained = ca.dot(w, n) ** 2 / det  # the squared distance of the two lines
     interior = unconstrained + (uu + vv) * (_outside_squared(s_star) + _outside_squared(t_star))
     closer = _negative_part(interior - nearest_edge)  # min(interior, nearest edge) - edge
     if parallel_guard:

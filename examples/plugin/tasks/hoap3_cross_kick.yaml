@@ -3,13 +3,13 @@
 # As tasks/hoap3_kick.yaml (standing on the right foot, kicking with the left), but the ball
 # is ahead of the support foot's inner edge, 8 cm forward and only 3 cm to the left of the
 # right sole centre. Planned without the self-collision term, the left foot swings straight
-# through the right shin and foot (capsule gap about -2.4 cm); with it, the plan goes around
-# them, at least 5 mm away for every t, certified by the taylor backend.
+# through the right shin and foot (capsule gaps -3.9 cm and -1.6 cm); with it, the plan goes
+# around them, at least 5 mm away for every t, certified by the taylor backend.
 #
 #   pip install -e examples/plugin                 # the plugin package (motionspec-capsules)
 #   motionspec plan examples/plugin/tasks/hoap3_cross_kick.yaml -o cross.json
 #   motionspec inflate cross.json -o cross_box.json
-#   motionspec replan cross_box.json --set ball.x=8.1cm -o cross_replanned.json
+#   motionspec replan cross_box.json --set ball.x=8.05cm --closest -o cross_replanned.json
 #   motionspec verify cross_replanned.json
 name: hoap3_cross_kick
 robot: ../../../robots/hoap3/hoap3.yaml
