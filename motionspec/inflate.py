@@ -300,8 +300,10 @@ def auto_parameters(problem: Problem, x_star: np.ndarray,
     For each coefficient, how far the targets' equality outputs move per unit of it (their
     Jacobian at X*) times the room the linearised constraints leave along it (both signs,
     capped at :data:`AUTO_ROOM_CAP`): a coefficient that moves the ball but sits on a limit
-    scores nothing. The first picks also raise the rank of the targets' Jacobian, so that
-    the box's re-plannable set has the dimension of the targets; the rest go by score.
+    scores nothing. The first picks also raise the rank of the Jacobian of the targets'
+    equalities and the others held at the same instants (the kick speed at contact), so
+    that the box's re-plannable set has the dimension of the targets; the rest go by
+    score.
     Coefficients a fixed ``posture:`` holds are never picked.
     """
     from motionspec.replan import residual_graph
@@ -313,9 +315,13 @@ def auto_parameters(problem: Problem, x_star: np.ndarray,
     if not target_rows:
         raise SpecError(Origin(str(problem.task.file), None, "inflate.parameters.auto"),
                         "no equality of the task names a target", "list the parameters")
+    # Re-planning moves the targets while it holds the other equalities of the same instants
+    # (the kick speed at contact): the picks must span those rows too.
+    instants = {comps[r][2] for r in target_rows}
+    coupled = [r for r, c in enumerate(comps) if c[2] in instants]
     t0 = problem.targets().values
     jac = np.asarray(ca.Function("j", [u, p], [ca.jacobian(h, u)])(np.zeros(len(cols)), t0))
-    jt = jac[target_rows]
+    jt, jc = jac[target_rows], jac[coupled]
     a, b = linear_model(problem, x_star, cols)
     b = np.maximum(b, 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -323,17 +329,14 @@ def auto_parameters(problem: Problem, x_star: np.ndarray,
         down = np.where(a < 0, b[:, None] / -a, np.inf).min(axis=0)
     room = np.minimum(up, AUTO_ROOM_CAP) + np.minimum(down, AUTO_ROOM_CAP)
     score = np.linalg.norm(jt, axis=0) * room
+    tol = AUTO_RANK_TOL * max(float(np.abs(jc).max()), 1e-300)
     chosen: list[int] = []
-    rank_needed = np.linalg.matrix_rank(jt, tol=AUTO_RANK_TOL * max(np.abs(jt).max(), 1e-300))
     for _ in range(k):
         rest = [c for c in np.argsort(-score) if c not in chosen]
-        pick = rest[0]
-        if len(chosen) < rank_needed:
-            base = np.linalg.matrix_rank(jt[:, chosen]) if chosen else 0
-            raising = [c for c in rest if score[c] > 0 and np.linalg.matrix_rank(
-                jt[:, [*chosen, c]], tol=AUTO_RANK_TOL * np.abs(jt).max()) > base]
-            pick = raising[0] if raising else pick
-        chosen.append(int(pick))
+        base = np.linalg.matrix_rank(jc[:, chosen], tol=tol) if chosen else 0
+        raising = [c for c in rest if score[c] > 0 and np.linalg.matrix_rank(
+            jc[:, [*chosen, c]], tol=tol) > base]
+        chosen.append(int(raising[0] if raising else rest[0]))
     n_free = problem.basis.n_free
     indices = tuple(int(cols[c]) for c in chosen)
     labels = tuple(f"{problem.joints[(i - 1) // n_free]}[{(i - 1) % n_free}]" for i in indices)
