@@ -8,7 +8,8 @@ What it measures (see benchmarks/README.md, "Atlas benchmark"), each build a fre
 ``motionspec atlas`` process into a fresh folder:
 
 * **coverage**: the kick atlas over ball.x in [-1, 1.7] cm and ball.height in [2.5, 3.5] cm,
-  every equality kept (the kick speed too), ``--max-boxes`` seeds on a LocalCluster of
+  every equality kept (the kick speed too; ``--equalities ball_contact`` keeps only the
+  contact, as the seed's re-planning does), ``--max-boxes`` seeds on a LocalCluster of
   ``--workers`` (2): build time, boxes, the atlas's own grid coverage; then, in this process,
   ``Atlas.from_dir`` and ``--targets`` (1,000) targets drawn uniformly in the range
   (seed 0): the share re-planned, and for each re-planned motion that it is in its box
@@ -186,6 +187,8 @@ def main() -> None:
     ap.add_argument("--scale-boxes", type=int, default=4)
     ap.add_argument("--kill-after", type=float, default=45.0)
     ap.add_argument("--skip", default="", help="comma-separated: coverage, scaling, fault")
+    ap.add_argument("--equalities", default=None,
+                    help="coverage atlas: equalities re-planning keeps (default: all)")
     ap.add_argument("--json", type=Path, help="write the raw numbers here")
     args = ap.parse_args()
     skip = set(filter(None, args.skip.split(",")))
@@ -198,9 +201,11 @@ def main() -> None:
         base = ["--box-seconds", str(args.box_seconds)]
         if "coverage" not in skip:
             folder = Path(tmp) / "kick"
+            keep = ["--equalities", args.equalities] if args.equalities else []
             r = build(folder, RANGES, [*base, "--max-boxes", str(args.max_boxes),
-                                       "--workers", str(args.workers)])
-            rows.append(_row(f"kick atlas, {args.workers} workers", r))
+                                       "--workers", str(args.workers), *keep])
+            rows.append(_row(f"kick atlas, {args.workers} workers"
+                             + (f", keeping {args.equalities}" if keep else ""), r))
             rep = replan_targets(folder, args.targets, args.warmup, args.verify)
             raw["coverage"] = {"build": {k: v for k, v in r.items() if k != "doc"},
                                "atlas": r["doc"]["coverage"], "replan": rep}
