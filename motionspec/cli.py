@@ -753,15 +753,20 @@ def show(
         "--html", help="one self-contained HTML report to write")] = None,
     reach: Annotated[Path | None, typer.Option(
         "--reach", help="reach JSON (motionspec reach) for the reachable outputs map")] = None,
+    live: Annotated[bool, typer.Option(
+        "--live", help="serve the 3D view on meshcat's local server (loopback) until Ctrl-C")
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Draw a result: joint trajectories, ZMP, box envelopes, kicking foot, reachable
-    outputs, certificate; as figures (-o DIR) and/or an HTML report with a 3D player."""
+    outputs, certificate; as figures (-o DIR) and/or an HTML report with a 3D view
+    (meshcat); --live serves the 3D view for interactive use."""
     from motionspec.show import show as run_show
 
     with _errors():
-        if output is None and html is None:
-            raise SpecError("show", "nothing to write", "give -o DIR and/or --html FILE")
+        if output is None and html is None and not live:
+            raise SpecError("show", "nothing to write",
+                            "give -o DIR and/or --html FILE (or --live)")
         if output is not None:
             _output_folder(output)
         if html is not None:
@@ -770,12 +775,19 @@ def show(
             from motionspec.atlas import show_atlas
 
             written = show_atlas(result, output, html)
-        else:
+        elif output is not None or html is not None:
             written = run_show(result, output, html, reach)
-    if not quiet:
+        else:
+            written = []  # --live alone
+    if not quiet and written:
         _out.print(f"wrote {len(written)} files"
                    + (f" into {output}" if output is not None else "")
                    + (f"; report {html}" if html is not None else ""))
+    if live:
+        from motionspec.show import serve_live
+
+        with _errors():
+            serve_live(result, reach, say=None if quiet else _out.print)
 
 
 def main(argv: list[str] | None = None) -> int:

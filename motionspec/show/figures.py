@@ -28,6 +28,7 @@ from motionspec.show.checks import check_reach, check_result
 SAMPLES = 300  # instants per motion for the curves
 BOX_MOTIONS = 200  # random motions of a box for its envelope (plus its corners)
 BOX_SAMPLES = 120  # instants per sampled motion of the box
+GHOSTS = 8  # sampled motions of a box kept for the 3D view's ghosts
 
 
 @dataclass
@@ -50,6 +51,8 @@ class Envelope:
     foot_x: tuple[np.ndarray, np.ndarray] | None
     motions: int
     durations: tuple[float, float]
+    # (T, control points) of the first sampled motions, drawn as ghosts in the 3D view.
+    ghosts: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
 
 @dataclass
@@ -98,8 +101,11 @@ def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
     s = np.linspace(0.0, 1.0, BOX_SAMPLES)
     basis, n = problem.basis, len(problem.joints)
     q_lo = q_hi = z_lo = z_hi = f_lo = f_hi = None
+    ghosts: list[tuple[float, np.ndarray]] = []
     for x in xs:
         ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
+        if len(ghosts) < GHOSTS:
+            ghosts.append((float(x[0]), ctrl))
         c = _curves(motion.with_trajectory(float(x[0]), ctrl), frame, s)
         if q_lo is None:
             q_lo, q_hi, z_lo, z_hi = c.q, c.q, c.zmp, c.zmp
@@ -111,7 +117,7 @@ def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
             f_lo, f_hi = np.minimum(f_lo, c.foot_x), np.maximum(f_hi, c.foot_x)
     durations = (float(min(x[0] for x in xs)), float(max(x[0] for x in xs)))
     return Envelope(s, (q_lo, q_hi), (z_lo, z_hi),
-                    None if f_lo is None else (f_lo, f_hi), len(xs), durations)
+                    None if f_lo is None else (f_lo, f_hi), len(xs), durations, ghosts)
 
 
 def load(path: str | Path, reach: str | Path | None = None,

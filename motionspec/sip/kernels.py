@@ -7,6 +7,12 @@ They are all the function evaluation there is (the rest is constant matrices), s
 what gets compiled: C code from CasADi, built with the system compiler, kept under a hash
 of the value function so a second run of the same task skips the symbolic derivatives, the
 code generation and the compiler. Without a compiler the same functions run interpreted.
+
+The first run of a task need not wait for the compiler (a minute or more for a large task,
+against a few seconds for the whole plan once compiled): with ``background=True`` a cache
+miss starts a detached process that compiles the library into the cache (atomically, as
+below) while this run solves with the interpreted kernels, which give the same X; the next
+run loads the library. The background process ends by itself within :data:`COMPILE_SECONDS`.
 """
 
 from __future__ import annotations
@@ -14,10 +20,13 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +36,14 @@ from motionspec.errors import SolveError
 
 NAMES = ("pointwise", "pointwise_jac", "pointwise_grad", "pointwise_hess")
 CFLAGS = ("-O1", "-fPIC", "-shared")
+# A background compile kills its compiler and ends after this long (a compile that takes
+# longer on a loaded machine is abandoned: the next run starts another), so nothing it
+# leaves running (CI, a test suite) outlives it by more than this.
+COMPILE_SECONDS = 900.0
+# Code generation and gcc -O1 throughput, SX instructions per second on one core (the HOAP-3
+# kick: about 250,000 instructions in 60-90 s on an idle 2-core machine); only for the
+# "about N s" of the progress line.
+INSTRUCTIONS_PER_SECOND = 3500.0
 
 
 @dataclass(frozen=True)
@@ -42,6 +59,9 @@ class Kernels:
     compiled: bool
     cached: bool
     seconds: float
+    # Pid of the detached process compiling the library while these (interpreted) kernels
+    # run, when this call started one; the next run loads what it publishes.
+    background: int | None = None
 
 
 def cache_dir() -> Path:
@@ -53,15 +73,28 @@ def cache_dir() -> Path:
     return Path(base) / "motionspec"
 
 
-def _derivatives(value: ca.Function) -> tuple[ca.Function, ca.Function, ca.Function]:
+def _derivatives(value: ca.Function, cse: bool = True
+                 ) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """Jacobian, cost gradient and Hessian of ``value``.
+
+    ``cse=False`` for interpreted kernels: on the HOAP-3 kick common subexpression
+    elimination removes only 3-5 % of the instructions but takes 90 % of the derivatives'
+    time (about 8 of 9 s), which an interpreted first run would wait for.
+    """
+    same = ca.cse if cse else (lambda e: e)
     z = ca.SX.sym("z", value.size1_in(0))
     values, cost = value(z)
     lam = ca.SX.sym("lam", values.numel())
     mu = ca.SX.sym("mu")
-    jac = ca.Function(NAMES[1], [z], [ca.cse(ca.jacobian(values, z))])
-    grad = ca.Function(NAMES[2], [z], [ca.cse(ca.gradient(cost, z))])
+    jac = ca.Function(NAMES[1], [z], [same(ca.jacobian(values, z))])
+    grad = ca.Function(NAMES[2], [z], [same(ca.gradient(cost, z))])
     hess = ca.hessian(ca.dot(lam, values) + mu * cost, z)[0]
-    return jac, grad, ca.Function(NAMES[3], [z, lam, mu], [ca.cse(hess)])
+    return jac, grad, ca.Function(NAMES[3], [z, lam, mu], [same(hess)])
+
+
+def estimate_seconds(functions: tuple[ca.Function, ...]) -> float:
+    """Roughly how long generating and compiling ``functions`` takes on one idle core."""
+    return sum(f.n_instructions() for f in functions) / INSTRUCTIONS_PER_SECOND
 
 
 def _compiler() -> str | None:
@@ -148,17 +181,126 @@ def _interpreted(value: ca.Function, start: float, why: str | None = None) -> Ke
     if why is not None:
         warnings.warn(f"{why}; the NLP kernels run interpreted (slower, same results)",
                       CacheWarning, stacklevel=3)
-    jac, grad, hess = _derivatives(value)
+    jac, grad, hess = _derivatives(value, cse=False)
     return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
 
 
-def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
+def _compile(functions: tuple[ca.Function, ...], compiler: str, folder: Path, name: str,
+             timeout: float | None = None) -> bytes | str:
+    """The shared library of ``functions`` built in ``folder``, or the compiler's error."""
+    gen = ca.CodeGenerator("kernels.c", {"with_header": False})
+    for fun in functions:
+        gen.add(fun)
+    source = Path(gen.generate(str(folder) + os.sep))
+    built = folder / name
+    try:
+        proc = subprocess.run([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
+                              capture_output=True, text=True, check=False, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return f"the compiler ran longer than {timeout:.0f} s"
+    if proc.returncode != 0:
+        return proc.stderr[-300:]
+    return built.read_bytes()
+
+
+def _store(data: bytes, library: Path) -> None:
+    """Publish a library, then its digest: a reader that finds a library without a matching
+    digest rebuilds it rather than trusting it."""
+    _publish(data, library)
+    digest = f"{len(data)} {hashlib.sha256(data).hexdigest()}\n"
+    _publish(digest.encode("ascii"), _digest_file(library))
+
+
+def _lock_file(library: Path) -> Path:
+    return library.with_name(library.name + ".building")
+
+
+def _take_lock(library: Path) -> bool:
+    """Claim the background compile of ``library``; False when another run holds a claim
+    younger than :data:`COMPILE_SECONDS` (it is compiling the same library now)."""
+    lock = _lock_file(library)
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            try:
+                age = time.time() - lock.stat().st_mtime
+            except FileNotFoundError:
+                continue  # released meanwhile: try again
+            if age < COMPILE_SECONDS + 60.0:
+                return False
+            lock.unlink(missing_ok=True)  # its process was killed: stale
+            continue
+        os.close(fd)
+        return True
+    return False
+
+
+def _start_background(value: ca.Function, library: Path) -> int | None:
+    """Start the detached compile of ``value``'s kernels into ``library``; its pid, or None
+    when another run is already compiling it or the process cannot be started."""
+    if not _take_lock(library):
+        return None
+    lock = _lock_file(library)
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=f".{library.stem}.", dir=library.parent))
+        # Only the value function travels (a fraction of a second to save); the child takes
+        # the derivatives itself, exactly as a foreground build does, so that both give
+        # the same library.
+        value.save(str(staging / "value.casadi"))
+        # Its own session and no inherited descriptors: a terminal's Ctrl-C, a test runner
+        # or a pipe reader waiting for EOF never waits for it (it ends by itself).
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "motionspec.sip.kernels", str(staging), str(library)],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            close_fds=True, start_new_session=True)
+    except (OSError, RuntimeError):
+        lock.unlink(missing_ok=True)
+        return None
+    return proc.pid
+
+
+def _background_main(staging: Path, library: Path) -> int:
+    """The detached compile: derivatives, C, compiler, publish; always ends within
+    :data:`COMPILE_SECONDS`, removing its staging folder and its claim."""
+    deadline = time.monotonic() + COMPILE_SECONDS
+
+    def _expire(_signum: int, _frame: object) -> None:
+        raise TimeoutError
+
+    signal.signal(signal.SIGALRM, _expire)
+    signal.alarm(int(COMPILE_SECONDS) + 30)  # a hang outside the compiler ends here too
+    try:
+        compiler = _compiler()
+        if compiler is None or _intact(library):
+            return 0
+        value = ca.Function.load(str(staging / "value.casadi"))
+        built = _compile((value, *_derivatives(value)), compiler, staging, library.name,
+                         timeout=max(1.0, deadline - time.monotonic()))
+        if isinstance(built, str):
+            return 1
+        _store(built, library)
+        return 0
+    except (OSError, RuntimeError, TimeoutError):
+        return 1
+    finally:
+        signal.alarm(0)
+        shutil.rmtree(staging, ignore_errors=True)
+        _lock_file(library).unlink(missing_ok=True)
+
+
+def build_kernels(value: ca.Function, mode: str = "auto", background: bool = False,
+                  progress: Callable[[str], None] | None = None) -> Kernels:
     """The kernels of ``value``: compiled (``auto``/``always``) or interpreted (``never``).
 
     A cached library is used only when its size and SHA-256 match the ones written beside
     it (else it is rebuilt). With ``auto``, a cache folder that cannot be written is a
     :class:`CacheWarning` and the kernels run interpreted; with ``always`` it is an error.
+    With ``auto`` and ``background``, a missing library is compiled by a detached process
+    (see the module's docstring) and these kernels run interpreted; ``always`` compiles
+    here and waits. ``progress`` hears what is compiled and about how long it takes.
     """
+    say = progress or (lambda _msg: None)
     start = time.perf_counter()
     value = ca.Function(NAMES[0], [value.sx_in(0)], value.call([value.sx_in(0)]),
                         value.name_in(), value.name_out())
@@ -187,29 +329,39 @@ def build_kernels(value: ca.Function, mode: str = "auto") -> Kernels:
                              "to a writable folder")
         return _interpreted(value, start, f"{why}; set MOTIONSPEC_CACHE to a writable folder")
 
+    if background and mode == "auto":
+        jac, grad, hess = _derivatives(value, cse=False)
+        eta = estimate_seconds((value, jac, grad, hess))
+        pid = _start_background(value, library)
+        if pid is None:
+            say(f"another run is compiling these kernels into {folder}; this one runs them "
+                "interpreted (same results)")
+        else:
+            say(f"compiling the kernels in the background into {folder} (about {eta:.0f} s "
+                f"on an idle core, pid {pid}); this run solves with interpreted kernels "
+                "(same results), the next loads the compiled ones")
+        return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start, pid)
+
     jac, grad, hess = _derivatives(value)
+    say(f"compiling the kernels into {folder}: first run of this task, about "
+        f"{estimate_seconds((value, jac, grad, hess)):.0f} s on an idle core")
     with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator("kernels.c", {"with_header": False})
-        for fun in (value, jac, grad, hess):
-            gen.add(fun)
-        source = Path(gen.generate(tmp + os.sep))
-        built = Path(tmp) / library.name
-        proc = subprocess.run([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
-                              capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
+        built = _compile((value, jac, grad, hess), compiler, Path(tmp), library.name)
+        if isinstance(built, str):
             if mode == "always":
-                raise SolveError(f"compiling the NLP kernels failed: {proc.stderr[-300:]}")
+                raise SolveError(f"compiling the NLP kernels failed: {built}")
             return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
-        data = built.read_bytes()
         try:
-            # The library first, then its digest: a reader that finds a library without a
-            # matching digest rebuilds it rather than trusting it.
-            _publish(data, library)
-            _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(library))
+            _store(built, library)
         except OSError as exc:
             # The folder was writable a moment ago (disk full, removed): use this build once.
             warnings.warn(f"kernel cache {folder}: cannot store {library.name} "
                           f"({exc.strerror or exc}); it is compiled again next run",
                           CacheWarning, stacklevel=2)
-            return Kernels(value, *_load(built)[1:], True, False, time.perf_counter() - start)
+            once = Path(tmp) / library.name
+            return Kernels(value, *_load(once)[1:], True, False, time.perf_counter() - start)
     return Kernels(value, *_load(library)[1:], True, False, time.perf_counter() - start)
+
+
+if __name__ == "__main__":  # the detached compile of _start_background
+    sys.exit(_background_main(Path(sys.argv[1]), Path(sys.argv[2])))
