@@ -73,12 +73,12 @@ def _children(pid: int) -> list[int]:
 
 
 def build(folder: Path, ranges: list[str], args: list[str],
-          kill_after: float | None = None) -> dict:
+          kill_after: float | None = None, task: str = TASK) -> dict:
     """One ``motionspec atlas`` run: wall time, its atlas.json, load before and after;
     with ``kill_after``, one worker process is killed that many seconds in."""
     load0 = _load()
     start = time.perf_counter()
-    proc = subprocess.Popen([*_cli(), "atlas", TASK, *ranges, *args, "-o", str(folder), "-q"],
+    proc = subprocess.Popen([*_cli(), "atlas", task, *ranges, *args, "-o", str(folder), "-q"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     killed = None
@@ -187,6 +187,7 @@ def main() -> None:
     ap.add_argument("--scale-boxes", type=int, default=4)
     ap.add_argument("--kill-after", type=float, default=45.0)
     ap.add_argument("--skip", default="", help="comma-separated: coverage, scaling, fault")
+    ap.add_argument("--task", default=TASK, help="coverage atlas: task file (a kick)")
     ap.add_argument("--equalities", default=None,
                     help="coverage atlas: equalities re-planning keeps (default: all)")
     ap.add_argument("--json", type=Path, help="write the raw numbers here")
@@ -203,8 +204,9 @@ def main() -> None:
             folder = Path(tmp) / "kick"
             keep = ["--equalities", args.equalities] if args.equalities else []
             r = build(folder, RANGES, [*base, "--max-boxes", str(args.max_boxes),
-                                       "--workers", str(args.workers), *keep])
-            rows.append(_row(f"kick atlas, {args.workers} workers"
+                                       "--workers", str(args.workers), *keep],
+                      task=args.task)
+            rows.append(_row(f"{Path(args.task).stem} atlas, {args.workers} workers"
                              + (f", keeping {args.equalities}" if keep else ""), r))
             rep = replan_targets(folder, args.targets, args.warmup, args.verify)
             raw["coverage"] = {"build": {k: v for k, v in r.items() if k != "doc"},
