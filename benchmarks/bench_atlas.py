@@ -117,7 +117,7 @@ def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
     targets = rng.uniform(lo, hi, size=(n, len(lo)))
     for t in targets[:warmup]:
         _solve(atlas, t)
-    times, ok_times, ok, bad = [], [], [], 0
+    times, ok_times, ok, bad, tried, iters = [], [], [], 0, [], []
     for t in targets:
         start = time.perf_counter()
         found = _solve(atlas, t)
@@ -127,13 +127,17 @@ def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
             continue
         ok_times.append(dt)
         sol, rp = found.solution, found.replanner
+        tried.append(found.tried)
+        iters.append(sol.iterations)
         certified = (rp.recheck is not None and rp.in_box(sol.x)
                      and sol.residual <= RESIDUAL_TOL)
         bad += not certified
         ok.append((t, found))
     verified = _verify(ok[:verify]) if verify else []
     return {"atlas_load_s": load_s, "targets": n, "replanned": len(ok), "not_certified": bad,
-            "verified": verified, "ms_all": _pct(times), "ms_ok": _pct(ok_times)}
+            "verified": verified, "ms_all": _pct(times), "ms_ok": _pct(ok_times),
+            "first_box": float(np.mean(np.equal(tried, 1))) if tried else None,
+            "iterations_median": float(np.median(iters)) if iters else None}
 
 
 def _solve(atlas, t):
@@ -219,6 +223,9 @@ def main() -> None:
                 if m:
                     print(f"latency over {label} ({m['n']}): median {m['median']:.3f} ms, "
                           f"p99 {m['p99']:.3f} ms, max {m['max']:.3f} ms")
+            if rep["first_box"] is not None:
+                print(f"re-planned by the first box tried: {100 * rep['first_box']:.0f} %; "
+                      f"median SQP iterations {rep['iterations_median']:.0f}")
             print(f"atlas load (every Replanner built, certificates replayed): "
                   f"{rep['atlas_load_s']:.1f} s")
         small = [*base, "--max-boxes", str(args.scale_boxes), "--batch", "2"]
