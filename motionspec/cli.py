@@ -756,6 +756,9 @@ def show(
     live: Annotated[bool, typer.Option(
         "--live", help="serve the 3D view on meshcat's local server (loopback) until Ctrl-C")
     ] = False,
+    port: Annotated[int | None, typer.Option(
+        help="--live: the web page's port (default: the first free one from 7000)",
+        min=1, max=65535)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Draw a result: joint trajectories, ZMP, box envelopes, kicking foot, reachable
@@ -787,7 +790,7 @@ def show(
         from motionspec.show import serve_live
 
         with _errors():
-            serve_live(result, reach, say=None if quiet else _out.print)
+            serve_live(result, reach, port, say=None if quiet else _out.print)
 
 
 def main(argv: list[str] | None = None) -> int:

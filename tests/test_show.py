@@ -11,7 +11,10 @@ import json
 import math
 import re
 import shutil
+import socket
 import subprocess
+import sys
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -233,3 +236,41 @@ def test_browser_plays(plan_report, tmp_path: Path) -> None:
     assert shot.is_file() and shot.stat().st_size > 0
     # The frame sits below the title (about 170 px down, 800 x 560): the robot is drawn.
     assert _robot_pixels(shot, (30, 180, 820, 720)) > 1000
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_port_in_use_is_one_line(kick_plan) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        run = _run(str(kick_plan.path), "--live", "--port", str(port))
+    assert run.exit_code == 2, run.stderr + repr(run.exception)
+    line = run.stderr.strip()
+    assert len(line.splitlines()) == 1 and f"port {port}" in line and "in use" in line
+
+
+def test_live_serves_on_loopback_and_ends_with_its_server(kick_plan) -> None:
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "motionspec", "show", str(kick_plan.path),
+                             "--live", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert f"serving the 3D view at http://127.0.0.1:{port}/static/" in line, (
+            line + proc.stderr.read() if proc.poll() is not None else line)
+        opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))
+        with opener.open(f"http://127.0.0.1:{port}/static/", timeout=20) as page:
+            assert page.status == 200 and b"MeshCat" in page.read()
+    finally:
+        proc.terminate()  # a plain kill: the command ends its server on the way out
+        proc.wait(timeout=30)
+    with socket.socket() as again:  # the server is gone: its port can be bound again
+        again.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        again.bind(("127.0.0.1", port))

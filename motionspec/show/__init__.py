@@ -9,7 +9,9 @@ The report's 3D view is meshcat's static page (:mod:`motionspec.show.scene`);
 
 from __future__ import annotations
 
-import time
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -43,12 +45,13 @@ def show(result: str | Path, folder: str | Path | None = None, html: str | Path 
         close(figs)
 
 
-def serve_live(result: str | Path, reach: str | Path | None = None,
+def serve_live(result: str | Path, reach: str | Path | None = None, port: int | None = None,
                say: Callable[[str], None] | None = None) -> None:
-    """Serve the 3D view of ``result`` on meshcat's local server until Ctrl-C.
+    """Serve the 3D view of ``result`` on meshcat's server until interrupted (Ctrl-C).
 
-    meshcat's server listens on 127.0.0.1 only, on the first free ports from 7000 (web)
-    and 6000 (ZMQ); it is a child process that meshcat ends when this process exits.
+    The server (:mod:`motionspec.show.live`, a child process ended on the way out) listens
+    on 127.0.0.1 only: its web page on ``port`` (default: the first free port from 7000; a
+    port in use is a one-line :class:`SpecError`), its ZMQ socket from 6000.
     """
     from motionspec.errors import SpecError
     from motionspec.show.scene import serve
@@ -57,12 +60,30 @@ def serve_live(result: str | Path, reach: str | Path | None = None,
         raise SpecError(f"{result}", "--live draws one result file, not an atlas folder",
                         "pass one of the atlas's box files")
     data = load(result, reach)
+    server = subprocess.Popen([sys.executable, "-m", "motionspec.show.live",
+                               "" if port is None else str(port)],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True)
     try:
-        vis = serve(data)
-    except (OSError, RuntimeError) as exc:
-        raise SpecError("--live", f"meshcat's server did not start ({' '.join(str(exc).split())})",
-                        "check that ports 6000 and 7000 onwards on 127.0.0.1 can be bound") from exc
-    if say is not None:
-        say(f"serving the 3D view at {vis.url()} (loopback only); Ctrl-C to stop")
-    while True:
-        time.sleep(3600)
+        urls: dict[str, str] = {}
+        assert server.stdout is not None
+        for line in server.stdout:
+            key, _, value = line.strip().partition("=")
+            urls[key] = value
+            if key == "error" or "web_url" in urls:
+                break
+        if "web_url" not in urls:
+            where = f"port {port}" if port is not None else "a port from 7000"
+            raise SpecError("--port", f"meshcat's server cannot listen on 127.0.0.1 {where} "
+                            f"({urls.get('error', 'it exited')})",
+                            "pick a free port with --port, or leave it out")
+        serve(data, urls["zmq_url"])
+        if say is not None:
+            say(f"serving the 3D view at {urls['web_url']} (127.0.0.1 only); Ctrl-C to stop")
+        # A plain kill (SIGTERM) ends the server too: through the finally clause below.
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
+        server.wait()
+    finally:
+        if server.poll() is None:
+            server.terminate()
+            server.wait(timeout=10)

@@ -14,11 +14,14 @@ The scene is recorded without a server: :class:`Recorder` stands in for meshcat'
 window and keeps the scene tree exactly as ``meshcat.servers.zmqserver`` does, so that
 ``Visualizer.static_html()`` is meshcat's own self-contained page (its viewer's JavaScript
 inline, every command embedded). ``motionspec show --live`` sends the same commands to
-meshcat's local server instead (:func:`serve`).
+meshcat's server on the loopback interface instead (:func:`serve`,
+:mod:`motionspec.show.live`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -325,8 +328,9 @@ def static_html(data: ShowData) -> tuple[str, dict[str, Any]]:
     return vis.static_html(), info
 
 
-def serve(data: ShowData) -> meshcat.Visualizer:
-    """The same scene on meshcat's local server (loopback); the caller keeps it running."""
-    vis = meshcat.Visualizer()
+def serve(data: ShowData, zmq_url: str) -> meshcat.Visualizer:
+    """The same scene sent to the meshcat server at ``zmq_url`` (:mod:`motionspec.show.live`)."""
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL; the caller says it
+        vis = meshcat.Visualizer(zmq_url=zmq_url)
     build(vis, data)
     return vis
