@@ -39,7 +39,7 @@ CFLAGS = ("-O1", "-fPIC", "-shared")
 # A background compile kills its compiler and ends after this long (a compile that takes
 # longer on a loaded machine is abandoned: the next run starts another), so nothing it
 # leaves running (CI, a test suite) outlives it by more than this.
-COMPILE_SECONDS = 900.0
+COMPILE_SECONDS = 1800.0
 # Code generation and gcc -O1 throughput, SX instructions per second on one core (the HOAP-3
 # kick: about 250,000 instructions in 60-90 s on an idle 2-core machine); only for the
 # "about N s" of the progress line.
