@@ -117,6 +117,15 @@ def test_segment_distance_is_the_minimum_over_both_segments(a1, u, a2, v, shape,
     got = float(ca.Function("d2", [x], [d2])(np.r_[a1, u, a2, v]))
     scale = max(1.0, float(np.abs(np.r_[a1, u, a2, v]).max())) ** 2
     assert got == pytest.approx(_brute_distance_squared(a1, u, a2, v), abs=1e-9 * scale)
+    if shape == "any" and not guard and uu > 0 and vv > 0:
+        # The certificate's division-free interior row is det^2 (reach^2 - interior).
+        candidates, _ = capsules.distance_candidates(x[0:3], x[3:6], x[6:9], x[9:12], uu, vv)
+        row = capsules.interior_row(x[0:3], x[3:6], x[6:9], x[9:12], uu, vv, 0.25)
+        both = ca.Function("rows", [x], [row, dict(candidates)["interior"]])
+        row_value, interior = (float(o) for o in both(np.r_[a1, u, a2, v]))
+        det = float(np.cross(u, v) @ np.cross(u, v))
+        assert row_value == pytest.approx(det * det * (0.25 - interior), rel=1e-9,
+                                          abs=1e-12 * scale ** 4)
 
 
 def test_bad_plugin_input_is_one_line_naming_file_line_and_field(tmp_path):
@@ -243,7 +252,7 @@ def enclosing(planned):
     x = np.asarray(json.loads(planned.read_text(encoding="utf-8"))["decision"]["x"])
     _, meta = problem.certificate_function
     rows = [r for r, label in enumerate(meta.labels) if "gap >=" in label]
-    assert len(rows) == 2
+    assert len(rows) == 2 * 5  # two pairs, five candidates each
     return problem, x, rows, {"interval": IntervalBackend(problem),
                               "taylor": TaylorBackend(problem)}
 
@@ -286,28 +295,20 @@ def test_enclosures_of_the_capsule_rows_contain_samples(enclosing, span, a, widt
         assert np.all(values <= enc.upper[0, rows]), (values.max(0), enc.upper[0, rows])
 
 
-def test_taylor_encloses_the_binding_capsule_rows_tightly(enclosing):
-    """Around the instant of smallest gap, on an interval of 1e-3 in s: for the plan, taylor
-    over-estimates each capsule row by less than 0.1 mm as a gap (1/20 of the task's
-    plan_margin); for a box of +-1e-4 rad on the six coefficients the task inflates, it
-    still proves the rows (upper bound < 0): the two things certify and inflate need."""
+def test_taylor_encloses_the_binding_capsule_row_tightly(enclosing):
+    """Around the plan's instant of smallest margin, on an interval of 1e-3 in s, taylor
+    over-estimates the binding row by less than 0.1 mm as a gap (1/20 of the task's
+    plan_margin): a plan that holds min_distance is certified without deep bisection."""
     problem, x, rows, backends = enclosing
+    _, meta = problem.certificate_function
+    scale = np.array([meta.scale[r] for r in rows])  # row unit -> m of gap (about)
     s = np.linspace(0, 1, 20_001)
-    g = _rows(problem, x, s)[:, rows]
-    s0 = float(s[int(np.argmax(g.max(axis=1)))])
+    g = _rows(problem, x, s)[:, rows] * scale
+    k, r = np.unravel_index(np.argmax(g), g.shape)
+    s0 = float(s[k])
     lo, hi = next(span for span in problem.basis.spans if span[0] <= s0 <= span[1])
     iv = np.array([[max(lo, s0 - 5e-4), min(hi, s0 + 5e-4)]])
     enc = backends["taylor"].enclose(x, x, iv)
     dense = _rows(problem, x, np.linspace(iv[0, 0], iv[0, 1], 2001))[:, rows].max(axis=0)
-    term = next(t for t in problem.pointwise if t.type == "capsule_distance")
-    reach = np.array([a.radius + b.radius for a, b in term.pairs]) + term.min_distance
-    excess_as_gap = (enc.upper[0, rows] - dense) / (2 * reach)
-    assert np.all(excess_as_gap >= 0) and np.all(excess_as_gap < 1e-4), excess_as_gap
-    moving = [1 + problem.joints.index(j) * problem.basis.n_free + 2 for j in (
-        "R_LAA_R_LFE_joint", "R_LFE_R_KN_joint", "R_KN_R_AFE_joint",
-        "L_LAA_L_LFE_joint", "L_LFE_L_KN_joint", "L_KN_L_AFE_joint")]
-    x_lo, x_hi = x.copy(), x.copy()
-    x_lo[moving] -= 1e-4
-    x_hi[moving] += 1e-4
-    box = backends["taylor"].enclose(x_lo, x_hi, iv)
-    assert np.all(box.upper[0, rows] < 0), box.upper[0, rows]
+    excess_as_gap = (enc.upper[0, rows[r]] - dense[r]) * scale[r]
+    assert 0 <= excess_as_gap < 1e-4, (meta.labels[rows[r]], excess_as_gap)

@@ -4,6 +4,11 @@ Registered through the ``motionspec.constraints`` entry point group (see this pa
 ``pyproject.toml``); nothing in motionspec knows about it.
 """
 
-from motionspec_capsules.capsules import CapsuleDistance, segment_distance_squared
+from motionspec_capsules.capsules import (
+    CapsuleDistance,
+    distance_candidates,
+    interior_row,
+    segment_distance_squared,
+)
 
-__all__ = ["CapsuleDistance", "segment_distance_squared"]
+__all__ = ["CapsuleDistance", "distance_candidates", "interior_row", "segment_distance_squared"]

@@ -12,12 +12,13 @@ gap between the surfaces), bounded below by ``min_distance``::
       min_distance: 5 mm
 
 How it is certified (no special case in motionspec): the backends enclose the
-certificate row ``(r1 + r2 + min_distance)^2 - d^2 <= 0`` of each pair, ``d^2`` the squared
-distance between the axes written by :func:`segment_distance_squared` with the operations
-motionspec's interval engine encloses (+, -, *, /, comparisons), no square root and no
-branch. That expression is *exactly* ``d^2`` and, as the distance of two non-parallel
-segments is, continuously differentiable in the robot state, which the taylor backend's
-mean-value and second-order forms require of every row (a kink would make them unsound).
+certificate rows ``(r1 + r2 + min_distance)^2 - c <= 0`` of each pair, one per candidate
+``c`` of :func:`distance_candidates` (the squared axis distance is their minimum; the
+interior one multiplied out, division-free, by :func:`interior_row`), written
+with the operations motionspec's interval engine encloses (+, -, *, /, comparisons), no
+square root and no branch. Each candidate is continuously differentiable in the robot state
+(for non-parallel axes), which the taylor backend's mean-value and second-order forms
+require of every row (a kink would make them unsound).
 """
 
 from __future__ import annotations
@@ -86,9 +87,14 @@ def _outside_squared(x: ca.SX) -> ca.SX:
     return _positive_part(x - 1.0) ** 2 + _negative_part(x) ** 2
 
 
-def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float,
-                             vv: float, parallel_guard: bool = False) -> ca.SX:
-    """Squared distance between the segments ``a1 + s u`` and ``a2 + t v``, s, t in [0, 1].
+def distance_candidates(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float, vv: float,
+                        parallel_guard: bool = False) -> tuple[list[tuple[str, ca.SX]],
+                                                               ca.SX | None]:
+    """Candidates for the squared distance between the segments ``a1 + s u`` and
+    ``a2 + t v`` (s, t in [0, 1]): each never below it, the smallest equal to it.
+
+    Returns ``[(name, candidate), ...]`` and, for two segments, a factor that is 0 where the
+    float form (``parallel_guard``) leaves the interior candidate out (else None).
 
     ``uu = |u|^2`` and ``vv = |v|^2`` are given as numbers: an axis is rigid in its frame,
     so they are constants, which keeps them out of the interval dependency problem.
@@ -108,49 +114,84 @@ def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float
       ``f`` grows from the vertex to the clamped point (``uu + vv`` bounds the Hessian's
       largest eigenvalue), so the candidate stays >= the minimum.
 
-    So the minimum of the five *is* the minimum, and it is the distance function of two
-    non-parallel segments, C1 in ``a1, u, a2, v``. For (near-)parallel axes ``det`` nears
-    0: the interval engine then returns an unbounded enclosure (the row is not proven, never
-    falsely proven). ``parallel_guard`` (float values only) leaves the interior out where
-    ``det <= _PARALLEL uu vv``: the nearest edge is then within ``4 det / (uu + vv)`` of the
-    minimum (moving from an interior minimiser along the Hessian's flat direction reaches
-    an edge within a distance sqrt(2) in (s, t), its eigenvalue at most ``2 det / (uu +
-    vv)``).
+    The interior candidate is C1 wherever the axes are not parallel; it divides by ``det``,
+    which vanishes where they are (the certificate therefore uses :func:`interior_row`, its
+    division-free multiple). ``parallel_guard`` (float values only) floors ``det``;
+    the returned factor then leaves the interior out where ``det <= _PARALLEL uu vv``: the
+    nearest edge is there within ``4 det / (uu + vv)`` of the minimum (moving from an
+    interior minimiser along the Hessian's flat direction reaches an edge within a distance
+    sqrt(2) in (s, t), its eigenvalue at most ``2 det / (uu + vv)``).
     """
     w = a1 - a2
     ww = ca.dot(w, w)
     if uu == 0.0 and vv == 0.0:
-        return ww
+        return [("points", ww)], None
     if uu == 0.0:  # a sphere against a segment
-        return _edge(ww, ca.dot(w, v), vv)
+        return [("sphere", _edge(ww, ca.dot(w, v), vv))], None
     if vv == 0.0:
-        return _edge(ww, -ca.dot(w, u), uu)
+        return [("sphere", _edge(ww, -ca.dot(w, u), uu))], None
     b, d, e = ca.dot(u, v), ca.dot(w, u), ca.dot(w, v)
-    edges = [
-        _edge(ww, e, vv),  # s = 0
-        _edge(ww + 2 * d + uu, e + b, vv),  # s = 1: w + u
-        _edge(ww, -d, uu),  # t = 0
-        _edge(ww - 2 * e + vv, b - d, uu),  # t = 1: w - v
+    candidates = [
+        ("edge s=0", _edge(ww, e, vv)),
+        ("edge s=1", _edge(ww + 2 * d + uu, e + b, vv)),  # w + u
+        ("edge t=0", _edge(ww, -d, uu)),
+        ("edge t=1", _edge(ww - 2 * e + vv, b - d, uu)),  # w - v
     ]
-    nearest_edge = edges[0]
-    for edge in edges[1:]:
-        nearest_edge = _min(nearest_edge, edge)
     # Cross-product forms (Lagrange's identity: |u x v|^2 = uu vv - b^2): sums of squares
     # instead of differences of near-equal terms, so their enclosures stay tight, and det's
     # stays away from 0 unless the axes really are near parallel.
     n = ca.cross(u, v)
     det = ca.dot(n, n)
     floor = _PARALLEL * uu * vv
+    keep = None
     if parallel_guard:  # no division by a vanishing det; the edges decide below the floor
         det = floor + _positive_part(det - floor)
+        keep = det > floor
     s_star = -ca.dot(ca.cross(w, v), n) / det
     t_star = -ca.dot(ca.cross(w, u), n) / det
     unconstrained = ca.dot(w, n) ** 2 / det  # the squared distance of the two lines
     interior = unconstrained + (uu + vv) * (_outside_squared(s_star) + _outside_squared(t_star))
-    closer = _negative_part(interior - nearest_edge)  # min(interior, nearest edge) - edge
-    if parallel_guard:
-        closer = closer * (det > floor)
+    return [*candidates, ("interior", interior)], keep
+
+
+def segment_distance_squared(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float,
+                             vv: float, parallel_guard: bool = False) -> ca.SX:
+    """Squared distance between the segments ``a1 + s u`` and ``a2 + t v``, s, t in [0, 1]:
+    the smallest of :func:`distance_candidates` (a C1 function of the segments where they
+    are not parallel). With ``parallel_guard``, defined for parallel axes too."""
+    candidates, keep = distance_candidates(a1, u, a2, v, uu, vv, parallel_guard)
+    *edges, last = (c for _, c in candidates)
+    if not edges:
+        return last
+    nearest_edge = edges[0]
+    for edge in edges[1:]:
+        nearest_edge = _min(nearest_edge, edge)
+    closer = _negative_part(last - nearest_edge)  # min(interior, nearest edge) - edge
+    if keep is not None:
+        closer = closer * keep
     return nearest_edge + closer
+
+
+def interior_row(a1: ca.SX, u: ca.SX, a2: ca.SX, v: ca.SX, uu: float, vv: float,
+                 reach_squared: float) -> ca.SX:
+    """``det^2 (reach^2 - interior) <= 0``, division-free: the interior candidate's row.
+
+    For ``det > 0`` it is equivalent to ``interior >= reach^2`` (``det^2 > 0``), with
+    ``s* = N / det``, ``t* = M / det`` and ``outside(N / det) = outside'(N, det) / det``
+    multiplied out: ``det (w.n)^2 + (uu + vv) (max(N - det, 0)^2 + min(N, 0)^2 + same for
+    M)``. Unlike the quotient form, it stays bounded and C1 where the axes pass through
+    parallel (``det = 0``), where it is ``<= 0`` by itself: the interior candidate then
+    never is the minimum (the minimum of two parallel segments lies on an edge), and the
+    edge rows decide. So a motion whose feet turn through parallel is still provable.
+    """
+    w = a1 - a2
+    n = ca.cross(u, v)
+    det = ca.dot(n, n)
+    s_num = -ca.dot(ca.cross(w, v), n)
+    t_num = -ca.dot(ca.cross(w, u), n)
+    outside = (_positive_part(s_num - det) ** 2 + _negative_part(s_num) ** 2
+               + _positive_part(t_num - det) ** 2 + _negative_part(t_num) ** 2)
+    return reach_squared * det * det - det * ca.dot(w, n) ** 2 - (uu + vv) * outside
 
 
 def _edge(ww: ca.SX, e: ca.SX, vv: float) -> ca.SX:
@@ -265,33 +306,51 @@ class CapsuleDistance(Inequality):
         start = p + ca.mtimes(rot, ca.DM(capsule.start))
         return start, ca.mtimes(rot, ca.DM(capsule.end - capsule.start))
 
-    def _distances_squared(self, state: State, parallel_guard: bool) -> list[ca.SX]:
-        out = []
+    def _segments(self, state: State):
+        """Each pair's two capsules and their axes ``(a1, u, a2, v)``."""
         for a, b in self.pairs:
-            a1, u = self._axis(a, state)
-            a2, v = self._axis(b, state)
-            out.append(segment_distance_squared(a1, u, a2, v, a.axis_squared, b.axis_squared,
-                                                parallel_guard))
-        return out
+            yield a, b, (*self._axis(a, state), *self._axis(b, state))
 
     def state_values(self, state: State) -> ca.SX:
         """The gap (m) of each pair: axis distance minus both radii."""
         # The floor keeps the square root's derivative finite where axes cross; it changes
         # no distance above 1 nm.
-        return ca.vertcat(*[ca.sqrt(ca.fmax(d2, 1e-18)) - a.radius - b.radius
-                            for d2, (a, b) in zip(self._distances_squared(state, True),
-                                                  self.pairs, strict=True)])
+        return ca.vertcat(*[
+            ca.sqrt(ca.fmax(segment_distance_squared(*axes, a.axis_squared, b.axis_squared,
+                                                     True), 1e-18)) - a.radius - b.radius
+            for a, b, axes in self._segments(state)])
 
     def certificate_rows(self, state: State) -> CertificateRows:
-        """``(r_a + r_b + min_distance)^2 - d^2 <= 0`` per pair, ``d^2`` the squared axis
-        distance: equivalent to the bound, and free of the square root, whose enclosure
-        (and derivative) degrade as ``d`` nears 0."""
-        g, labels, scale = [], [], []
-        for d2, (a, b) in zip(self._distances_squared(state, False), self.pairs, strict=True):
+        """``(r_a + r_b + min_distance)^2 - c <= 0`` for each candidate ``c`` of each pair's
+        squared axis distance (:func:`distance_candidates`), the interior one multiplied
+        by ``det^2`` (:func:`interior_row`).
+
+        Together equivalent to the bound (``min_k c_k >= r^2`` is ``c_k >= r^2`` for every
+        k), and free of the square root, whose enclosure (and derivative) degrade as the
+        distance nears 0. One row per candidate rather than their minimum: each row is
+        continuously differentiable wherever the axes are not parallel, with no kink where
+        the nearest candidate changes, so taylor's forms stay tight; and a candidate that is
+        far from the minimum (the interior of two near-parallel axes, whose derivatives grow
+        like 1 / det) no longer spoils the enclosure of the one that binds. The interior
+        row's division-free form is what lets axes pass through parallel.
+        """
+        g, labels, comp, scale = [], [], [], []
+        for c, (a, b, axes) in enumerate(self._segments(state)):
             reach = a.radius + b.radius + self.min_distance
-            g.append(reach * reach - d2)
-            labels.append(f"{a.name}|{b.name} gap >= {self.min_distance:.6g} (squared)")
-            # d(reach^2 - d^2) = -2 d dd: an excess in m^2 is about excess / (2 reach) in m.
-            scale.append(1.0 / (2.0 * reach))
-        return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(range(len(g))),
-                               tuple(scale))
+            candidates, _ = distance_candidates(*axes, a.axis_squared, b.axis_squared)
+            # d(reach^2 - d^2) = -2 d dd: an excess in m^2 is about excess / (2 reach) m.
+            rows = [(name, reach * reach - d2, 1.0 / (2.0 * reach))
+                    for name, d2 in candidates if name != "interior"]
+            if len(candidates) > len(rows):
+                # Its excess is det^2 times the above; det is at most uu vv (axes square).
+                det = a.axis_squared * b.axis_squared
+                rows.append(("interior, times det^2",
+                             interior_row(*axes, a.axis_squared, b.axis_squared,
+                                          reach * reach), 1.0 / (2.0 * reach * det * det)))
+            for name, row, factor in rows:
+                g.append(row)
+                labels.append(f"{a.name}|{b.name} gap >= {self.min_distance:.6g} "
+                              f"(squared, {name})")
+                comp.append(c)
+                scale.append(factor)
+        return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(comp), tuple(scale))
