@@ -17,6 +17,7 @@ run loads the library. The background process ends by itself within :data:`COMPI
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -193,13 +194,22 @@ def _compile(functions: tuple[ca.Function, ...], compiler: str, folder: Path, na
         gen.add(fun)
     source = Path(gen.generate(str(folder) + os.sep))
     built = folder / name
+    # Its own process group, killed whole on the way out (timeout, Ctrl-C, SIGALRM): killing
+    # only the driver would leave cc1 running, unbounded.
+    proc = subprocess.Popen([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, process_group=0)
     try:
-        proc = subprocess.run([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
-                              capture_output=True, text=True, check=False, timeout=timeout)
+        _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         return f"the compiler ran longer than {timeout:.0f} s"
+    finally:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
     if proc.returncode != 0:
-        return proc.stderr[-300:]
+        return err[-300:]
     return built.read_bytes()
 
 
