@@ -8,6 +8,7 @@ kick's library takes a minute or more to compile, too long for the suite to wait
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -108,9 +109,11 @@ def test_a_stale_claim_is_taken_over(monkeypatch, tmp_path) -> None:
     fresh = kernels.build_kernels(value, background=True)
     assert fresh.background is None  # a live claim: someone else compiles it
     old = time.time() - kernels.COMPILE_SECONDS - 120
-    os.utime(claim, (old, old))  # its process was killed long ago
+    os.utime(claim, (old, old))  # its process was killed long ago ...
+    leftover = tmp_path / f".{library.stem}.killed"  # ... and left its staging folder
+    leftover.mkdir()
     took = kernels.build_kernels(value, background=True)
-    assert took.background is not None
+    assert took.background is not None and not leftover.exists()
     assert _wait_for_library(tmp_path) == library
 
 
@@ -142,3 +145,24 @@ def test_a_cold_plan_solves_interpreted_to_the_same_motion(kick_plan, tmp_path,
     finally:
         if pid is not None and _running(pid):
             os.killpg(pid, signal.SIGTERM)  # the compile this test started (and its compiler)
+
+
+@needs_cc
+def test_a_killed_compile_leaves_no_claim_nor_staging(monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv("MOTIONSPEC_CACHE", str(tmp_path))
+    pid = kernels.build_kernels(_tiny(), background=True).background
+    assert pid is not None
+    # Killed once it is at work (its C written), not while Python is still starting.
+    deadline = time.monotonic() + 60
+    while (_running(pid) and not list(tmp_path.glob(".kernels_*/kernels.c"))
+           and time.monotonic() < deadline):
+        time.sleep(0.02)
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGTERM)  # the compile this test started
+    deadline = time.monotonic() + 60
+    while _running(pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _running(pid)
+    left = sorted(p.name for p in tmp_path.iterdir())
+    # Killed: nothing left; or it had finished first: its library and digest only.
+    assert all(not n.startswith(".") and not n.endswith(".building") for n in left), left

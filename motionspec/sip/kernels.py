@@ -25,6 +25,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -239,7 +240,12 @@ def _take_lock(library: Path) -> bool:
                 continue  # released meanwhile: try again
             if age < COMPILE_SECONDS + 60.0:
                 return False
-            lock.unlink(missing_ok=True)  # its process was killed: stale
+            # Its process was killed before it could clean up: the claim and its staging
+            # folder are stale.
+            for staging in library.parent.glob(f".{library.stem}.*"):
+                if staging.is_dir():
+                    shutil.rmtree(staging, ignore_errors=True)
+            lock.unlink(missing_ok=True)
             continue
         os.close(fd)
         return True
@@ -267,6 +273,9 @@ def _start_background(value: ca.Function, library: Path) -> int | None:
     except (OSError, RuntimeError):
         lock.unlink(missing_ok=True)
         return None
+    # Reaped when it ends, so that a long-lived caller (a test session, the atlas) keeps no
+    # zombie; a daemon thread, which never holds this process's exit.
+    threading.Thread(target=proc.wait, name=f"reap-{proc.pid}", daemon=True).start()
     return proc.pid
 
 
@@ -279,6 +288,7 @@ def _background_main(staging: Path, library: Path) -> int:
         raise TimeoutError
 
     signal.signal(signal.SIGALRM, _expire)
+    signal.signal(signal.SIGTERM, _expire)  # a kill cleans up too (compiler, claim, staging)
     signal.alarm(int(COMPILE_SECONDS) + 30)  # a hang outside the compiler ends here too
     try:
         compiler = _compiler()
