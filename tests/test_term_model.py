@@ -194,3 +194,64 @@ def test_the_public_api_is_exported_lazily() -> None:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=False)
     assert proc.returncode == 0, proc.stderr
+
+
+class KinkedAngle(Inequality):
+    """``max(d, -3 d) <= upper`` with ``d = q_j(t) - c``, written ``2|d| - d``: a row with
+    an asymmetric kink where q_j crosses c (a test plugin). A Taylor form centred on the
+    shallow arm extrapolates that arm and misses the steep one."""
+
+    type: ClassVar[str] = "kinked_angle"
+    family: ClassVar[str] = "kink"
+    params_schema: ClassVar[dict] = {
+        "type": "object", "required": ["joint", "centre"],
+        "properties": {"joint": {"type": "string"}, "centre": {"type": "number"}},
+        "additionalProperties": False,
+    }
+
+    def __init__(self, spec, ctx) -> None:
+        super().__init__(spec, ctx)
+        self.components = ("kink",)
+        self.lower, self.upper = np.array([-np.inf]), np.array([10.0])
+
+    def state_values(self, state):
+        import casadi as ca
+
+        j = self.ctx.joints.index(self.spec.params["joint"])
+        d = state.q[j] - float(self.spec.params["centre"])
+        return 2 * ca.fabs(d) - d
+
+
+def test_taylor_encloses_a_kinked_row_soundly(kick_plan, tmp_path) -> None:
+    """CasADi's second derivative of fabs is 0: a Taylor form over an interval holding the
+    kink would cut the V. The backend must fall back to the natural extension there."""
+    from motionspec.evaluate import state_values
+
+    x = np.asarray(kick_plan.doc["decision"]["x"], dtype=float)
+    problem0 = kick_plan.result.problem
+    joint = "L_LFE_L_KN_joint"
+    kink = 0.4  # inside the knot span [1/4, 1/2]: intervals around it need no split
+    q_mid = float(state_values(problem0, x, np.array([kink]))[
+        next(t.label for t in problem0.inequalities if t.type == "joint_position")][
+        0, problem0.joints.index(joint)])
+    registry = Registry("motionspec.constraints")
+    registry.register(KinkedAngle.type, KinkedAngle)
+    task = task_copy(tmp_path, "- {type: zmp} ",
+                     f"- {{type: kinked_angle, joint: {joint}, centre: {q_mid!r}}}\n"
+                     "  - {type: zmp} ", name="kink.yaml")
+    problem = compile_task(load_task(task, constraint_registry=registry))
+    backend = TaylorBackend(problem)
+    _, meta = problem.certificate_function
+    row = meta.families.index("kink")
+    assert backend.rough[row] and not backend.rough[:row].any()
+    widths = np.array([1e-3, 4e-3, 1.6e-2, 6e-2])
+    # The far end on the steep arm (3x) and the centre on the shallow one, either way
+    # round: a form extrapolating the shallow arm gives 2/3 of the true maximum.
+    ivs = np.vstack([np.column_stack([kink - widths, kink + widths / 2]),
+                     np.column_stack([kink - widths / 2, kink + widths])])
+    upper = backend.enclose(x, x, ivs).upper[:, row]
+    for (a, b), bound in zip(ivs, upper, strict=True):
+        s = np.linspace(a, b, 401)
+        values = state_values(problem, x, s)[next(
+            t.label for t in problem.inequalities if t.type == "kinked_angle")][:, 0] - 10.0
+        assert values.max() <= bound, (a, b, values.max(), bound)

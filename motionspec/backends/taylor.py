@@ -13,13 +13,39 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
 Each is a rigorous enclosure; their intersection is returned. Derivatives along ``u`` are
 forward mode (``jtimes``), tighter than reverse mode here. Every combination step below is
 rounded outward by one ulp, so the bounds stay rigorous in round-to-nearest.
+
+The forms other than the natural extension assume a smooth row: CasADi differentiates
+``fabs`` to ``sign`` (second derivative 0, not the kink's Dirac) and a comparison to 0, so
+on an interval holding a kink or a step the Taylor and monotone forms can cut the true
+range. A row whose graph holds such an operation (a plugin's, say) is enclosed by the
+natural extension alone: sound, if looser.
 """
 
 from __future__ import annotations
 
+from functools import cached_property
+
+import casadi as ca
 import numpy as np
 
 from motionspec.backends.base import Backend, outward, tile
+
+#: Operations whose CasADi derivatives do not bound the function across a kink or a step.
+NON_SMOOTH = frozenset(getattr(ca, f"OP_{name}") for name in (
+    "FABS", "FMIN", "FMAX", "IF_ELSE_ZERO", "LT", "LE", "EQ", "NE", "NOT", "AND", "OR",
+    "SIGN", "FLOOR", "CEIL", "FMOD", "REMAINDER", "COPYSIGN"))
+
+
+def non_smooth_rows(fun: ca.Function) -> np.ndarray:
+    """Which outputs of an SX function (one vector output) depend on a non-smooth op."""
+    z = fun.sx_in(0)
+    g = fun.call([z])[0]
+    rough = np.zeros(g.numel(), dtype=bool)
+    for r in range(g.numel()):
+        row = ca.Function("row", [z], [g[r]])
+        rough[r] = any(row.instruction_id(k) in NON_SMOOTH
+                       for k in range(row.n_instructions()))
+    return rough
 
 
 def _mul_sym(a_lo, a_hi, r):
@@ -57,6 +83,12 @@ class TaylorBackend(Backend):
 
     name = "taylor"
     verified = True
+
+    @cached_property
+    def rough(self) -> np.ndarray:
+        """Certificate rows that get the natural extension only (see the module doc)."""
+        fun, _ = self.problem.certificate_function
+        return non_smooth_rows(fun)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         n = len(u_lo)
@@ -108,4 +140,7 @@ class TaylorBackend(Backend):
                 mono_hi = np.maximum(a[1], b[1])
                 lo = np.where(monotone, np.maximum(lo, mono_lo), lo)
                 hi = np.where(monotone, np.minimum(hi, mono_hi), hi)
+        if self.rough.any():
+            lo = np.where(self.rough, nat_lo, lo)
+            hi = np.where(self.rough, nat_hi, hi)
         return lo, hi
