@@ -106,7 +106,7 @@ def equality_residuals(problem: Problem, x: np.ndarray,
                        targets: dict[str, float] | None = None) -> list[dict]:
     """Residual of every equality component at the solution (m, m/s, ...)."""
     tg = problem.targets(targets)
-    tg.symbol = ca.DM(tg.values)
+    tg = tg.with_symbol(ca.DM(tg.values))
     out = []
     duration, p_free = problem.split(x)
     for eq in problem.equalities:

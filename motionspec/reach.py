@@ -38,13 +38,13 @@ import numpy as np
 from motionspec.errors import SpecError
 from motionspec.interval import IntervalFunction
 from motionspec.replan import (
-    _IPOPT_OPTIONS,
     RESIDUAL_TOL,
     Replanner,
     _si_unit,
     residual_graph,
     sample_reachable,
 )
+from motionspec.sip.ipopt import box_ipopt_solver
 
 MAX_CORNERS = 4096  # 2^12: past 12 moving parameters, a random subset of the corners
 
@@ -327,7 +327,7 @@ def _extremes(replanner: Replanner, out: ca.SX, y: ca.SX, h_other: ca.SX, level:
     for sense in (1.0, -1.0):
         f = ca.substitute(sense * out[0], y, y_of_u)
         gu = ca.substitute(g, y, y_of_u)
-        solver = ca.nlpsol("extreme", "ipopt", {"x": u, "f": f, "g": gu}, _IPOPT_OPTIONS)
+        solver = box_ipopt_solver("extreme", {"x": u, "f": f, "g": gu})
         guesses = [np.zeros(len(lbx))]
         if len(values):
             order = np.argsort(np.abs(values[:, -1] - level))[:50]

@@ -45,6 +45,7 @@ import numpy as np
 
 from motionspec.errors import Origin, SpecError, UnreachableError
 from motionspec.recheck import Recheck, recheck_box
+from motionspec.sip.ipopt import box_ipopt_solver, sqp_solver
 from motionspec.sip.nlp import trajectory
 from motionspec.sip.problem import Problem
 
@@ -60,38 +61,6 @@ JACOBIAN_ZERO = 1e-14
 #: its objective is then O(1) for the displacements that matter, which IPOPT's relative
 #: tolerances need.
 TARGET_SCALE = 1e-3
-
-_SQP_OPTIONS: dict[str, Any] = {
-    "qpsol": "qrqp",
-    "print_time": False,
-    "print_header": False,
-    "print_iteration": False,
-    "print_status": False,
-    "error_on_fail": False,
-    # Measured on the kick over 300 reachable targets: tol_du 1e-8 converges in 3-5
-    # iterations where 1e-10 stalls ("search direction too small") on 1% of the targets.
-    "tol_pr": 1e-9,
-    "tol_du": 1e-8,
-    # An unreachable target makes the QPs infeasible: give up quickly (it costs ~0.1 ms
-    # an iteration) and let the least-squares problem say what is reachable.
-    "max_iter": 30,
-    # qrqp's own default (1,000 active-set iterations) lets an infeasible QP of an
-    # unreachable target take 60 ms; a 6-variable QP with 12 bounds that needs more than
-    # 100 changes of its active set is not converging anyway.
-    "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                      "error_on_fail": False, "max_iter": 100},
-}
-
-_IPOPT_OPTIONS: dict[str, Any] = {
-    "print_time": False,
-    "ipopt.print_level": 0,
-    "ipopt.sb": "yes",
-    "ipopt.tol": 1e-12,
-    "ipopt.constr_viol_tol": 1e-10,
-    "ipopt.max_iter": 500,
-    "ipopt.bound_relax_factor": 0.0,  # the box is the certificate: never step outside it
-}
-
 
 @dataclass(frozen=True)
 class BoxParameter:
@@ -386,7 +355,7 @@ class Replanner:
             self._over_constrained(m)
         g = h[self.moving_rows.tolist()]
         nlp = {"x": u, "p": p, "f": ca.sumsqr(u), "g": g}
-        self._solver = ca.nlpsol("replan", "sqpmethod", nlp, _SQP_OPTIONS)
+        self._solver = sqp_solver("replan", nlp)
         self._n_g = int(g.numel())
         self._zeros_g = np.zeros(self._n_g)
         self._zeros_u = np.zeros(m)
@@ -562,7 +531,7 @@ class Replanner:
             g = ca.substitute(self.h, self.p, t)[self._ls_rows.tolist()]
             nlp = {"x": ca.vertcat(self.u, t), "p": t_req,
                    "f": ca.sumsqr((t - t_req) / TARGET_SCALE), "g": g}
-            self._closest_solver = ca.nlpsol("closest", "ipopt", nlp, _IPOPT_OPTIONS)
+            self._closest_solver = box_ipopt_solver("closest", nlp)
         return self._closest_solver
 
     def replan(self, targets: Mapping[str, float] | None = None,
@@ -671,9 +640,9 @@ def residual_graph(problem: Problem, x_star: np.ndarray, index: np.ndarray,
     ``(equality label, component name, at, entry)`` per row of ``h``.
     """
     u = ca.SX.sym("u", len(index))
-    targets = problem.targets()
-    p = ca.SX.sym("p", len(targets.names))
-    targets.symbol = p
+    names = problem.targets().names
+    p = ca.SX.sym("p", len(names))
+    targets = problem.targets().with_symbol(p)
     x = ca.SX(ca.DM(np.asarray(x_star, dtype=float)))
     for k, i in enumerate(index):
         x[int(i)] = u[k] if weights is None else float(x_star[i]) + float(weights[k]) * u[k]
@@ -718,8 +687,7 @@ def sample_reachable(replanner: Replanner, n: int, seed: int = 0,
     u0 = ca.SX.sym("u0", u.numel())
     t0 = replanner.target_vector()
     g = ca.substitute(replanner.h, p, ca.DM(t0))[other] if other else ca.SX(0, 1)
-    solver = ca.nlpsol("project", "sqpmethod",
-                       {"x": u, "p": u0, "f": ca.sumsqr(u - u0), "g": g}, _SQP_OPTIONS)
+    solver = sqp_solver("project", {"x": u, "p": u0, "f": ca.sumsqr(u - u0), "g": g})
     out_fun = ca.Function("outputs", [u], [replanner.output_expr(replanner.target_names)])
     rng = np.random.default_rng(seed)
     xs, targets = [], []

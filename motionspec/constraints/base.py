@@ -264,6 +264,11 @@ class Targets:
     values: np.ndarray
     symbol: Any = field(default=None)
 
+    def with_symbol(self, symbol: Any) -> Targets:
+        """The same targets read from ``symbol`` (a parameter vector of the NLP, or their
+        values as a DM), in ``names`` order."""
+        return Targets(self.names, self.values, symbol)
+
     def value(self, entry: float | str) -> Any:
         """A float stays a constant; a target name reads the parameter vector."""
         if isinstance(entry, str):

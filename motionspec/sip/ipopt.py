@@ -1,6 +1,8 @@
-"""IPOPT through CasADi: builds the solver and maps its statuses to motionspec's words.
+"""The NLP solvers through CasADi: IPOPT for the plan (statuses mapped to motionspec's
+words), and the small solvers of re-planning inside a box (sqpmethod + qrqp, a quiet IPOPT).
 
-Raw IPOPT strings stop here; the rest of the package sees :data:`STATUS` values.
+Every ``nlpsol`` of the package is made here. Raw IPOPT strings stop here; the rest of the
+package sees :data:`STATUS` values.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -120,3 +123,48 @@ class IpoptSolver:
             float(out["f"]),
             SolveStats(status, raw, int(stats.get("iter_count", -1)), self.build_time, elapsed),
         )
+
+
+#: The re-planners' small NLPs (a few variables in a certified box): CasADi's sqpmethod with
+#: the qrqp active-set QP solver, quiet, failing fast.
+SQP_OPTIONS: dict[str, Any] = {
+    "qpsol": "qrqp",
+    "print_time": False,
+    "print_header": False,
+    "print_iteration": False,
+    "print_status": False,
+    "error_on_fail": False,
+    # Measured on the kick over 300 reachable targets: tol_du 1e-8 converges in 3-5
+    # iterations where 1e-10 stalls ("search direction too small") on 1% of the targets.
+    "tol_pr": 1e-9,
+    "tol_du": 1e-8,
+    # An unreachable target makes the QPs infeasible: give up quickly (it costs ~0.1 ms
+    # an iteration) and let the least-squares problem say what is reachable.
+    "max_iter": 30,
+    # qrqp's own default (1,000 active-set iterations) lets an infeasible QP of an
+    # unreachable target take 60 ms; a 6-variable QP with 12 bounds that needs more than
+    # 100 changes of its active set is not converging anyway.
+    "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                      "error_on_fail": False, "max_iter": 100},
+}
+
+#: IPOPT on a small NLP over a certified box: tight, quiet, never outside its bounds.
+BOX_IPOPT_OPTIONS: dict[str, Any] = {
+    "print_time": False,
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "ipopt.tol": 1e-12,
+    "ipopt.constr_viol_tol": 1e-10,
+    "ipopt.max_iter": 500,
+    "ipopt.bound_relax_factor": 0.0,  # the box is the certificate: never step outside it
+}
+
+
+def sqp_solver(name: str, nlp: dict[str, Any]) -> ca.Function:
+    """sqpmethod + qrqp for a small NLP (the re-planning step: well under a millisecond)."""
+    return ca.nlpsol(name, "sqpmethod", nlp, SQP_OPTIONS)
+
+
+def box_ipopt_solver(name: str, nlp: dict[str, Any]) -> ca.Function:
+    """IPOPT for a small NLP whose bounds are a certified box (closest targets, reach)."""
+    return ca.nlpsol(name, "ipopt", nlp, BOX_IPOPT_OPTIONS)

@@ -157,9 +157,8 @@ def build_nlp(problem: Problem, samples: np.ndarray, kernels: Kernels,
     """
     samples = np.asarray(samples, dtype=float)
     x = ca.MX.sym("X", problem.n_x)
-    targets = problem.targets()
-    p = ca.MX.sym("p", len(targets.names))
-    targets.symbol = p
+    p = ca.MX.sym("p", len(problem.targets().names))
+    targets = problem.targets().with_symbol(p)
     lam_f = ca.MX.sym("lam_f")
     point, point_jac, point_hess = kernels.value, kernels.jac, kernels.hess
 
