@@ -283,6 +283,10 @@ def _background_main(staging: Path, library: Path) -> int:
     """The detached compile: derivatives, C, compiler, publish; always ends within
     :data:`COMPILE_SECONDS`, removing its staging folder and its claim."""
     deadline = time.monotonic() + COMPILE_SECONDS
+    # Lowest priority (the compiler inherits it): the run that started it solves on the
+    # same cores, and the library only matters for the next run.
+    with contextlib.suppress(OSError):
+        os.nice(19)
 
     def _expire(_signum: int, _frame: object) -> None:
         raise TimeoutError
