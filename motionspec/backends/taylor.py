@@ -18,7 +18,8 @@ The forms other than the natural extension assume a smooth row: CasADi different
 ``fabs`` to ``sign`` (second derivative 0, not the kink's Dirac) and a comparison to 0, so
 on an interval holding a kink or a step the Taylor and monotone forms can cut the true
 range. A row whose graph holds such an operation (a plugin's, say) is enclosed by the
-natural extension alone: sound, if looser.
+natural extension alone, sound if looser, unless its term declares its rows continuously
+differentiable (then the forms are valid: the second derivative may jump, not the first).
 """
 
 from __future__ import annotations
@@ -86,9 +87,15 @@ class TaylorBackend(Backend):
 
     @cached_property
     def rough(self) -> np.ndarray:
-        """Certificate rows that get the natural extension only (see the module doc)."""
-        fun, _ = self.problem.certificate_function
-        return non_smooth_rows(fun)
+        """Certificate rows that get the natural extension only (see the module doc): those
+        with a non-smooth operation, unless their term declares them continuously
+        differentiable (``Inequality.continuously_differentiable``)."""
+        fun, meta = self.problem.certificate_function
+        declared: list[bool] = []
+        for term in self.problem.pointwise:
+            declared += [term.continuously_differentiable] * len(term.components)
+        exempt = np.array([declared[c] for c in meta.component], dtype=bool)
+        return non_smooth_rows(fun) & ~exempt
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         n = len(u_lo)

@@ -168,6 +168,12 @@ class Inequality(Term):
     unit: ClassVar[str] = ""
     #: True when the term gives ``linear_rows`` (exact for all t) instead of ``state_values``.
     linear: ClassVar[bool] = False
+    #: True only if every certificate row is continuously differentiable in t and X even
+    #: where it is written with comparisons, ``fabs``, ``fmin``/``fmax`` (a clamped
+    #: quadratic, say), and CasADi's derivatives of it are its derivatives: the taylor
+    #: backend then uses its Taylor forms on those rows. Otherwise a row holding such an
+    #: operation is enclosed by the natural extension alone (sound for any row).
+    continuously_differentiable: ClassVar[bool] = False
 
     components: tuple[str, ...]
     lower: np.ndarray

@@ -233,6 +233,9 @@ class CapsuleDistance(Inequality):
     type: ClassVar[str] = "capsule_distance"
     family: ClassVar[str] = "collision"
     unit: ClassVar[str] = "m"
+    # Every row is C1 (edges: a convex parabola's clamped minimum; interior: a C1 penalty),
+    # though written with comparisons: the taylor backend may use its Taylor forms on them.
+    continuously_differentiable: ClassVar[bool] = True
     params_schema: ClassVar[dict[str, Any]] = {
         "type": "object",
         "properties": {
