@@ -284,9 +284,13 @@ def _background_main(staging: Path, library: Path) -> int:
     :data:`COMPILE_SECONDS`, removing its staging folder and its claim."""
     deadline = time.monotonic() + COMPILE_SECONDS
     # Lowest priority (the compiler inherits it): the run that started it solves on the
-    # same cores, and the library only matters for the next run.
+    # same cores, and the library only matters for the next run. Its own session is its
+    # own scheduler autogroup on Linux, where a process's nice value counts only inside
+    # its group: the group's nice is set too.
     with contextlib.suppress(OSError):
         os.nice(19)
+    with contextlib.suppress(OSError), open("/proc/self/autogroup", "w") as group:
+        group.write("19")
 
     def _expire(_signum: int, _frame: object) -> None:
         raise TimeoutError
