@@ -53,7 +53,7 @@ inequalities:
     min_distance: 5 mm
     plan_margin: 2 mm                 # planned 7 mm apart: room for the inflated box
 backend: {name: taylor, points: 50, intervals: 100}
-solver: {max_iter: 500, tol: 1.0e-8}
+solver: {max_iter: 500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
 inflate:
   parameters:
     - joints: [R_LAA_R_LFE_joint, R_LFE_R_KN_joint, R_KN_R_AFE_joint,
