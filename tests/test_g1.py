@@ -362,8 +362,8 @@ def test_unknown_file_in_the_distribution(tmp_path: Path) -> None:
     robot = _copy_robot(tmp_path, G1_FILE, f"path: {URDF_PATH}",
                         "path: robots/g1_description/urdf/g1.urdf")
     with pytest.raises(RobotError, match=r"urdf: URDF .*: example-robot-data \S+ has no file "
-                       r"'robots/g1_description/urdf/g1\.urdf'; fix the path; its \.urdf "
-                       r"files: "):
+                       r"'robots/g1_description/urdf/g1\.urdf'; fix the path; closest: .+ "
+                       r"\(of \d+ \.urdf files\)"):
         load_robot(robot)
 
 
