@@ -77,31 +77,27 @@ def _output_path(path: Path, flag: str = "-o") -> Path:
     """Refuse an output path that cannot be written, before any work is done."""
     if path.is_dir():
         raise SpecError(str(path), f"{flag} names a directory", "give a file name")
-    folder = path.parent
+    _writable_ancestor(path, path.parent, flag, "give a path inside a writable folder")
+    return path
+
+
+def _writable_ancestor(path: Path, folder: Path, flag: str, fix: str) -> None:
+    """The nearest existing folder of ``folder`` (missing ones are created when written)
+    must be a writable directory."""
     while not folder.exists() and folder != folder.parent:
-        folder = folder.parent  # missing folders are created when the file is written
+        folder = folder.parent
     if not folder.is_dir():
         raise SpecError(str(path), f"{flag}: {folder} is not a directory",
                         "give a path inside a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise SpecError(str(path), f"{flag}: the folder {folder} is not writable",
-                        "give a path inside a writable folder")
-    return path
+        raise SpecError(str(path), f"{flag}: the folder {folder} is not writable", fix)
 
 
 def _output_folder(path: Path, flag: str = "-o") -> Path:
     """Refuse a folder that cannot be written into (or made), before any work is done."""
     if path.exists() and not path.is_dir():
         raise SpecError(str(path), f"{flag} names a file", "give a folder")
-    folder = path
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent  # missing folders are created when the files are written
-    if not folder.is_dir():
-        raise SpecError(str(path), f"{flag}: {folder} is not a directory",
-                        "give a path inside a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise SpecError(str(path), f"{flag}: the folder {folder} is not writable",
-                        "give a writable folder")
+    _writable_ancestor(path, path, flag, "give a writable folder")
     return path
 
 

@@ -109,10 +109,10 @@ def joint_state(doc: dict[str, Any], s: np.ndarray) -> tuple[np.ndarray, ...]:
     return q, qd, qdd
 
 
-def task_copy(folder: Path, *pairs: str, name: str = "task.yaml") -> Path:
-    """A copy of the kick in ``folder`` with its robot path made absolute, then each ``old``
-    replaced by ``new`` (pairs; each ``old`` must occur exactly once)."""
-    text = KICK.read_text(encoding="utf-8")
+def task_copy(folder: Path, *pairs: str, name: str = "task.yaml", source: Path = KICK) -> Path:
+    """A copy of a bundled task (default the kick) in ``folder`` with its robot path made
+    absolute, then each ``old`` replaced by ``new`` (pairs; each must occur exactly once)."""
+    text = source.read_text(encoding="utf-8")
     robot_line = "robot: ../robots/hoap3/hoap3.yaml"
     assert text.count(robot_line) == 1
     text = text.replace(robot_line, f"robot: {ROBOT_FILE.as_posix()}")
@@ -146,3 +146,13 @@ def fifo_watchdog(fifo: Path, after: float = 5.0) -> Iterator[None]:
     finally:
         done.set()
         watchdog.join()
+
+
+def certificate_rows(problem: Any, x: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Certificate rows g (what the backends enclose) at instants s, by float evaluation."""
+    duration, p_free = problem.split(x)
+    b = [problem.basis.basis_matrix(s, k) for k in range(3)]
+    z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
+                   np.full((len(s), 1), duration)]).T
+    fun, _ = problem.certificate_function
+    return np.asarray(fun.map(len(s))(z)).T

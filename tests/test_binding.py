@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import ROBOT_FILE
+from conftest import task_copy
 from typer.testing import CliRunner
 
 from motionspec.cli import app
@@ -41,16 +41,7 @@ GRID_TOL = 1e-6
 def _copy(name: str, folder: Path, *pairs: str) -> Path:
     """A copy of binding task ``name`` in ``folder``, robot path absolute, each ``old``
     replaced by ``new`` (each must occur exactly once)."""
-    text = BINDING[name].read_text(encoding="utf-8")
-    robot = "robot: ../robots/hoap3/hoap3.yaml"
-    assert text.count(robot) == 1
-    text = text.replace(robot, f"robot: {ROBOT_FILE.as_posix()}")
-    for old, new in zip(pairs[::2], pairs[1::2], strict=True):
-        assert text.count(old) == 1, f"test bug: {old!r} occurs {text.count(old)} times"
-        text = text.replace(old, new)
-    path = folder / f"{name}.yaml"
-    path.write_text(text, encoding="utf-8")
-    return path
+    return task_copy(folder, *pairs, name=f"{name}.yaml", source=BINDING[name])
 
 
 def _excess(doc: dict[str, Any], path: Path, s: np.ndarray) -> dict[str, np.ndarray]:

@@ -11,7 +11,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import URDF, task_copy
+from conftest import URDF, certificate_rows, task_copy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -36,16 +36,6 @@ def setup(kick_plan):
 def _pointwise(problem, x, s):
     values = state_values(problem, x, s)
     return np.hstack([values[t.label] for t in problem.pointwise])
-
-
-def _rows(problem, x, s):
-    """Certificate rows g (what the backends enclose) at instants s, by float evaluation."""
-    duration, p_free = problem.split(x)
-    b = [problem.basis.basis_matrix(s, k) for k in range(3)]
-    z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
-                   np.full((len(s), 1), duration)]).T
-    fun, _ = problem.certificate_function
-    return np.asarray(fun.map(len(s))(z)).T
 
 
 def test_kick_plan_is_certified(kick_plan):
@@ -92,7 +82,7 @@ def test_point_enclosures_contain_samples(setup, span, a, width, scale, seed, ba
     s_hi = min(hi, s_lo + width * (hi - lo))
     enc = backends[backend].enclose(x, x, np.array([[s_lo, s_hi]]))
     s = np.concatenate([[s_lo, s_hi], rng.uniform(s_lo, s_hi, 60)])
-    values = _rows(problem, x, s)
+    values = certificate_rows(problem, x, s)
     CHECKED["points"] += values.size
     assert np.all(values >= enc.lower[0]), (values.min(axis=0) - enc.lower[0]).min()
     assert np.all(values <= enc.upper[0]), (enc.upper[0] - values.max(axis=0)).min()
@@ -117,7 +107,7 @@ def test_box_enclosures_contain_samples(setup, span, a, radius, seed):
         x = x0.copy()
         x[moving] = rng.uniform(x_lo[moving], x_hi[moving])
         s = rng.uniform(s_lo, s_hi, 12)
-        values = _rows(problem, x, s)
+        values = certificate_rows(problem, x, s)
         CHECKED["points"] += values.size
         assert np.all(values >= enc.lower[0]) and np.all(values <= enc.upper[0])
 

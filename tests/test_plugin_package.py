@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, certificate_rows
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
@@ -257,16 +257,6 @@ def enclosing(planned):
                               "taylor": TaylorBackend(problem)}
 
 
-def _rows(problem, x: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Certificate rows g at instants s, by float evaluation of the same function."""
-    duration, p_free = problem.split(x)
-    b = [problem.basis.basis_matrix(s, k) for k in range(3)]
-    z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
-                   np.full((len(s), 1), duration)]).T
-    fun, _ = problem.certificate_function
-    return np.asarray(fun.map(len(s))(z)).T
-
-
 @settings(max_examples=30, deadline=None, suppress_health_check=FIXTURE_OK)
 @given(span=st.integers(0, 3), a=st.floats(0, 1), width=st.floats(1e-4, 0.1),
        radius=st.floats(0, 2e-2), moving=st.integers(1, 8), seed=st.integers(0, 2**31 - 1),
@@ -290,7 +280,7 @@ def test_enclosures_of_the_capsule_rows_contain_samples(enclosing, span, a, widt
         x[axes] = (x_lo[axes] if corner == 0 else x_hi[axes] if corner == 1
                    else rng.uniform(x_lo[axes], x_hi[axes]))
         s = np.concatenate([[s_lo, s_hi], rng.uniform(s_lo, s_hi, 40)])
-        values = _rows(problem, x, s)[:, rows]
+        values = certificate_rows(problem, x, s)[:, rows]
         assert np.all(values >= enc.lower[0, rows]), (values.min(0), enc.lower[0, rows])
         assert np.all(values <= enc.upper[0, rows]), (values.max(0), enc.upper[0, rows])
 
@@ -303,12 +293,12 @@ def test_taylor_encloses_the_binding_capsule_row_tightly(enclosing):
     _, meta = problem.certificate_function
     scale = np.array([meta.scale[r] for r in rows])  # row unit -> m of gap (about)
     s = np.linspace(0, 1, 20_001)
-    g = _rows(problem, x, s)[:, rows] * scale
+    g = certificate_rows(problem, x, s)[:, rows] * scale
     k, r = np.unravel_index(np.argmax(g), g.shape)
     s0 = float(s[k])
     lo, hi = next(span for span in problem.basis.spans if span[0] <= s0 <= span[1])
     iv = np.array([[max(lo, s0 - 5e-4), min(hi, s0 + 5e-4)]])
     enc = backends["taylor"].enclose(x, x, iv)
-    dense = _rows(problem, x, np.linspace(iv[0, 0], iv[0, 1], 2001))[:, rows].max(axis=0)
+    dense = certificate_rows(problem, x, np.linspace(iv[0, 0], iv[0, 1], 2001))[:, rows].max(axis=0)
     excess_as_gap = (enc.upper[0, rows[r]] - dense[r]) * scale[r]
     assert 0 <= excess_as_gap < 1e-4, (meta.labels[rows[r]], excess_as_gap)
