@@ -33,8 +33,11 @@ def invoke(*args: str) -> Any:
 
 
 def _write_beside(original: Path, name: str, doc: dict) -> Path:
-    """A tampered copy in the same folder, so that its relative paths still resolve."""
-    path = original.parent / name
+    """A tampered copy in a new folder beside the original's, so that its relative paths still
+    resolve and the session's result folders hold only what the tests of writing expect."""
+    folder = original.parent.parent / f"tampered-{name.removesuffix('.json')}"
+    folder.mkdir(exist_ok=False)
+    path = folder / name
     path.write_text(json.dumps(doc), encoding="utf-8")
     return path
 
