@@ -45,7 +45,7 @@ def state_values(problem: Problem, x: np.ndarray, s: np.ndarray) -> dict[str, np
     b = [problem.basis.basis_matrix(s, k) for k in range(3)]
     z = np.hstack([b[0] @ p_free.T, b[1] @ p_free.T, b[2] @ p_free.T,
                    np.full((len(s), 1), duration)]).T if len(s) else None
-    columns = {"pointwise": problem.point_function, "linear": problem.linear_value_function}
+    columns = {"pointwise": problem.sampling_function, "linear": problem.linear_value_function}
     tables = {}
     for kind, fun in columns.items():
         tables[kind] = (np.asarray(fun.map(len(s)).call([z])[0]).T if z is not None

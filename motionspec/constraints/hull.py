@@ -27,25 +27,27 @@ def hull_rows(term: Inequality, deriv: int, scale_by_duration: bool,
     ctx = term.ctx
     n_free = ctx.basis.n_free
     pieces = ctx.basis.bernstein_matrices(deriv, term.spec.params.get("subdivisions", 1))
-    rows, lower, upper, comp, where = [], [], [], [], []
+    coefs = np.vstack(pieces.matrices)
+    piece_of = [piece for matrix, piece in zip(pieces.matrices, pieces.intervals, strict=True)
+                for _ in range(len(matrix))]
+    nonzero = np.flatnonzero(np.any(coefs != 0, axis=1))  # dq/ds at a clamped end is 0
+    side = np.tile([-1.0, 1.0], len(nonzero))  # per coefficient: its lower, then upper row
+    blocks, upper, comp, where = [], [], [], []
     for c, joint in enumerate(term.joints):
         j = ctx.joints.index(joint)
-        for matrix, piece in zip(pieces.matrices, pieces.intervals, strict=True):
-            for coef in matrix:
-                if not np.any(coef):
-                    continue  # an identically zero coefficient (e.g. dq/ds at a clamped end)
-                pad = shrink * (term.upper[c] - term.lower[c])
-                for side, bound in ((-1.0, term.lower[c] + pad), (1.0, term.upper[c] - pad)):
-                    row = np.zeros(ctx.n_x)
-                    row[1 + j * n_free: 1 + (j + 1) * n_free] = side * coef
-                    if scale_by_duration:
-                        row[0] = -side * bound
-                        rhs = 0.0
-                    else:
-                        rhs = side * bound
-                    rows.append(row)
-                    lower.append(-np.inf)
-                    upper.append(rhs)
-                    comp.append(c)
-                    where.append(piece)
-    return LinearRows(np.array(rows), np.array(lower), np.array(upper), tuple(comp), tuple(where))
+        pad = shrink * (term.upper[c] - term.lower[c])
+        bound = np.tile([term.lower[c] + pad, term.upper[c] - pad], len(nonzero))
+        rows = np.zeros((len(side), ctx.n_x))
+        rows[:, 1 + j * n_free: 1 + (j + 1) * n_free] = side[:, None] * np.repeat(
+            coefs[nonzero], 2, axis=0)
+        if scale_by_duration:
+            rows[:, 0] = -side * bound
+            upper.append(np.zeros(len(side)))
+        else:
+            upper.append(side * bound)
+        blocks.append(rows)
+        comp += [c] * len(side)
+        where += [piece_of[i] for i in nonzero for _ in range(2)]
+    upper_all = np.concatenate(upper) if upper else np.zeros(0)
+    return LinearRows(np.vstack(blocks) if blocks else np.zeros((0, ctx.n_x)),
+                      np.full(len(upper_all), -np.inf), upper_all, tuple(comp), tuple(where))

@@ -111,6 +111,28 @@ def _key(value: ca.Function) -> str:
     return h.hexdigest()[:24]
 
 
+def _named(value: ca.Function) -> ca.Function:
+    """``value`` under the library's first name: the key and the C are made from this."""
+    return ca.Function(NAMES[0], [value.sx_in(0)], value.call([value.sx_in(0)]),
+                       value.name_in(), value.name_out())
+
+
+def cached_value(value: ca.Function) -> ca.Function | None:
+    """The compiled ``value`` from an intact cached library, or None (nothing is built).
+
+    Sampling a motion at hundreds of instants (margins, the weights of a box) runs the same
+    C as the NLP, about 5x faster than CasADi's interpreter and with the same values.
+    """
+    value = _named(value)
+    library = cache_dir() / f"kernels_{_key(value)}.so"
+    if not _intact(library):
+        return None
+    try:
+        return _load(library)[0]
+    except RuntimeError:
+        return None
+
+
 def _load(library: Path) -> tuple[ca.Function, ...]:
     return tuple(ca.external(name, str(library)) for name in NAMES)
 
@@ -330,8 +352,7 @@ def build_kernels(value: ca.Function, mode: str = "auto", background: bool = Fal
     """
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
-    value = ca.Function(NAMES[0], [value.sx_in(0)], value.call([value.sx_in(0)]),
-                        value.name_in(), value.name_out())
+    value = _named(value)
     compiler = _compiler() if mode in ("auto", "always") else None
     if compiler is None:
         if mode == "always":

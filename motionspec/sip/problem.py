@@ -39,6 +39,14 @@ class InequalityGraphs:
         return pointwise_function(self)
 
     @cached_property
+    def sampling_function(self) -> ca.Function:
+        """:attr:`point_function` for sampling motions: compiled when the kernel cache holds
+        this task's library (same values, about 5x faster), else interpreted."""
+        from motionspec.sip.kernels import cached_value
+
+        return cached_value(self.point_function) or self.point_function
+
+    @cached_property
     def _linear_values(self) -> tuple[ca.Function, frozenset[int]]:
         from motionspec.sip.nlp import linear_value_function
 
