@@ -73,7 +73,7 @@ import casadi
 import numpy as np
 import numpy.typing as npt
 
-from motionspec.interval import arith
+from motionspec.interval import arith, native
 from motionspec.interval.arith import Array, Interval
 
 __all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
@@ -241,6 +241,13 @@ class IntervalFunction:
             thread between calls.
         batch_elements: largest (members x boxes) block one numpy call works on; bigger
             same-level groups are split (their temporaries stay in cache).
+        engine: ``"auto"`` evaluates with the compiled interval VM
+            (:mod:`motionspec.interval.native`, same rules, same bounds up to the libm
+            slack) when the tape's operations all have a C implementation and a C compiler
+            is available, else with numpy; ``"numpy"`` always uses numpy; ``"native"``
+            requires the VM (RuntimeError at the first call if it cannot be built).
+            :meth:`trace` always runs on numpy.
+        threads: most threads a native call uses (default ``os.cpu_count()``).
 
     Raises:
         TypeError: ``f`` is not an SX function.
@@ -254,6 +261,8 @@ class IntervalFunction:
         chunk: int = 1024,
         max_work_bytes: int = 32 * 2**20,
         batch_elements: int = 2**15,
+        engine: str = "auto",
+        threads: int | None = None,
     ) -> None:
         if not isinstance(f, casadi.Function) or not f.is_a("SXFunction"):
             kind = f.class_name() if isinstance(f, casadi.Function) else type(f).__name__
@@ -279,7 +288,20 @@ class IntervalFunction:
         self._find_out = tuple(
             np.asarray(f.sparsity_out(i).find(), dtype=np.intp) for i in range(f.n_out())
         )
+        if engine not in ("auto", "native", "numpy"):
+            raise ValueError(f"engine must be 'auto', 'native' or 'numpy', got {engine!r}")
+        self._engine = engine
         self._compile(f)
+        self._native: native.NativeEngine | None = None
+        if engine != "numpy":
+            program = native.build_program(
+                self._values, self._consts, self._inputs, self._outputs, self._nnz_out)
+            if program is None and engine == "native":
+                raise NotImplementedError(
+                    f"function {f.name()!r} uses an operation the native engine does not "
+                    "implement; use engine='auto' or 'numpy'")
+            if program is not None:
+                self._native = native.NativeEngine(program, threads=threads)
 
     # ------------------------------------------------------------------ compilation
 
@@ -502,6 +524,7 @@ class IntervalFunction:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._local = threading.local()
+        # the compiled VM is loaded (or built) by the receiving process at its first call
 
     # ------------------------------------------------------------------ properties
 
@@ -534,6 +557,23 @@ class IntervalFunction:
     def n_work_rows(self) -> int:
         """Rows of the work arrays: the most tape values alive at once (rows are recycled)."""
         return self._plan.n_rows
+
+    @property
+    def engine(self) -> str:
+        """The engine the next call uses: ``"native"`` or ``"numpy"`` (``"auto"`` resolved;
+        builds or loads the compiled VM on first use)."""
+        return "native" if self._native_library() is not None else "numpy"
+
+    def _native_library(self) -> Any:
+        """The VM library for this tape, or None to use numpy."""
+        if self._native is None:
+            return None
+        lib = native.library()
+        if lib is None and self._engine == "native":
+            raise RuntimeError(
+                "engine='native' but the interval VM cannot be compiled (no C compiler: set "
+                "CC) or loaded")
+        return lib
 
     @property
     def chunk(self) -> int:
@@ -642,22 +682,17 @@ class IntervalFunction:
 
     def _evaluate(self, lo: Bounds, hi: Bounds, dense: bool) -> tuple[list[Array], list[Array]]:
         ins_lo, ins_hi, n = self._prepare(lo, hi, dense)
-        outs_lo = [np.zeros((m, n)) for m in self._nnz_out]
-        outs_hi = [np.zeros((m, n)) for m in self._nnz_out]
-        plan = self._plan
-        for s in range(0, n, self._chunk):
-            e = min(n, s + self._chunk)
-            w_lo, w_hi = self._buffers(e - s)
-            self._run(plan, ins_lo, ins_hi, s, e, w_lo, w_hi)
-            for (rows, nzs), olo, ohi in zip(plan.output_loads, outs_lo, outs_hi, strict=True):
-                olo[nzs, s:e] = w_lo[rows]
-                ohi[nzs, s:e] = w_hi[rows]
+        lib = self._native_library()
+        if lib is not None and self._native is not None:
+            # poison is resolved by the VM
+            flat_lo, flat_hi = self._native.evaluate(lib, ins_lo, ins_hi, n)
+            cuts = np.cumsum(self._nnz_out)[:-1]
+            outs_lo, outs_hi = np.split(flat_lo, cuts), np.split(flat_hi, cuts)
+        else:
+            outs_lo, outs_hi = self._evaluate_numpy(ins_lo, ins_hi, n)
         res_lo: list[Array] = []
         res_hi: list[Array] = []
         for i, (olo, ohi) in enumerate(zip(outs_lo, outs_hi, strict=True)):
-            bad = np.isnan(olo) | np.isnan(ohi)
-            olo[bad] = -math.inf
-            ohi[bad] = math.inf
             if dense and self._numel_out[i] != self._nnz_out[i]:
                 dlo = np.zeros((n, self._numel_out[i]))
                 dhi = np.zeros((n, self._numel_out[i]))
@@ -669,6 +704,26 @@ class IntervalFunction:
             res_lo.append(dlo)
             res_hi.append(dhi)
         return res_lo, res_hi
+
+    def _evaluate_numpy(
+        self, ins_lo: list[Array], ins_hi: list[Array], n: int
+    ) -> tuple[list[Array], list[Array]]:
+        """Output nonzeros (nnz, n) per output on the numpy engine, poison resolved."""
+        outs_lo = [np.zeros((m, n)) for m in self._nnz_out]
+        outs_hi = [np.zeros((m, n)) for m in self._nnz_out]
+        plan = self._plan
+        for s in range(0, n, self._chunk):
+            e = min(n, s + self._chunk)
+            w_lo, w_hi = self._buffers(e - s)
+            self._run(plan, ins_lo, ins_hi, s, e, w_lo, w_hi)
+            for (rows, nzs), olo, ohi in zip(plan.output_loads, outs_lo, outs_hi, strict=True):
+                olo[nzs, s:e] = w_lo[rows]
+                ohi[nzs, s:e] = w_hi[rows]
+        for olo, ohi in zip(outs_lo, outs_hi, strict=True):
+            bad = np.isnan(olo) | np.isnan(ohi)
+            olo[bad] = -math.inf
+            ohi[bad] = math.inf
+        return outs_lo, outs_hi
 
     def _prepare(self, lo: Bounds, hi: Bounds, dense: bool) -> tuple[list[Array], list[Array], int]:
         """Validate the inputs; return them as (nnz, rows) arrays (rows 1 or n) and n."""
