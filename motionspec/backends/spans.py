@@ -54,11 +54,13 @@ class SpanFunctions:
 
     Each takes inputs ``(u, X, poly)`` (boxes of shape (n, 1), (n, n_x) and the span's
     :func:`span_coefficients` as point intervals) and returns the values (``value``),
-    ``dv/du`` (``d1``), ``d2v/du2`` (``d2``) or ``dv/dX`` (``jac_x``).
+    ``dv/du`` (``d1``), ``d2v/du2`` (``d2``), ``dv/dX`` (``jac_x``) or the upper triangle of
+    ``d2v/dX2`` over some entries (``hess_subset``).
     """
 
     problem: Problem
     _jac_cache: dict = field(default_factory=dict, repr=False)
+    _hess_cache: dict = field(default_factory=dict, repr=False)
 
     @cached_property
     def _symbols(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
@@ -99,11 +101,32 @@ class SpanFunctions:
                 "jac_sub", lambda u, x, v: ca.jacobian(v, x[list(moving)]))
         return self._jac_cache[moving]
 
+    def hess_subset(self, moving: tuple[int, ...]) -> IntervalFunction:
+        """``d2v/(dX_i dX_j)`` for ``i <= j`` in ``moving``: one column per pair, in the order
+        of :func:`upper_pairs` (the Hessian is symmetric, the lower triangle adds nothing).
+
+        About 3x the instructions of ``jac_subset`` for six entries on the kick, so it is
+        built only for the second-order form in X, once per moving tuple.
+        """
+        if moving not in self._hess_cache:
+            def upper(u, x, v):
+                xs = x[list(moving)]
+                grad = ca.jacobian(v, xs)
+                return ca.horzcat(*[ca.jacobian(grad[:, i], xs[i:])
+                                    for i in range(len(moving))])
+            self._hess_cache[moving] = self._interval("hess_sub", upper)
+        return self._hess_cache[moving]
+
     @cached_property
     def point(self) -> ca.Function:
         """Float evaluation ``(u, X, poly) -> values`` (for samples and counterexamples)."""
         u, x, poly, values = self._symbols
         return ca.Function("point", [u, x, poly], [values])
+
+
+def upper_pairs(k: int) -> list[tuple[int, int]]:
+    """The ``(i, j)``, ``i <= j < k``, of :meth:`SpanFunctions.hess_subset`'s columns."""
+    return [(i, j) for i in range(k) for j in range(i, k)]
 
 
 def span_of(problem: Problem, s_lo: float, s_hi: float) -> int:

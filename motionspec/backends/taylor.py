@@ -6,6 +6,14 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
 - first order (mean value): ``v(m, X_m) + v_u([u], [X]) [-r, r] + v_X([u], [X]) ([X] - X_m)``
 - centred in X only (box of X): ``T(X_m) + v_X([u], [X]) ([X] - X_m)`` with ``T(X_m)`` the
   point-X enclosure below over the whole time interval
+- second order in X (box of X, ``options.x_order: 2``, the default):
+  ``T(X_m) + sum_i v_i([u], X_m) dX_i + 1/2 sum_ij v_ij([u], [X]) dX_i dX_j`` over the
+  entries that move, ``dX = [X] - X_m``: Taylor's theorem in X with the Lagrange remainder at
+  each fixed u, then enclosed over ``[u]``. The slope is taken at the point X_m, so its
+  overestimate does not grow with the box; only the Hessian (upper triangle, ``i <= j``) is
+  over the whole box, and it multiplies the square of the box's radius. The kick's inflated
+  boxes need far fewer pieces with it (``benchmarks/README.md``); ``x_order: 1`` drops it
+  (a tape about 3x the Jacobian's is then never built)
 - second order in time (point X): ``v(m) + v_u(m) [-r, r] + v_uu([u]) [0, r^2] / 2``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
@@ -30,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from motionspec.backends.base import Backend, outward, tile
+from motionspec.backends.spans import upper_pairs
 
 #: Operations whose CasADi derivatives do not bound the function across a kink or a step.
 NON_SMOOTH = frozenset(getattr(ca, f"OP_{name}") for name in (
@@ -80,7 +89,8 @@ def _add(*terms):
 
 
 class TaylorBackend(Backend):
-    """Tight rigorous enclosures (``options.order``: 1 or 2, default 2)."""
+    """Tight rigorous enclosures (``options.order``, in time, and ``options.x_order``, in X
+    over a box: 1 or 2, default 2)."""
 
     name = "taylor"
     verified = True
@@ -96,6 +106,59 @@ class TaylorBackend(Backend):
             declared += [term.continuously_differentiable] * len(term.components)
         exempt = np.array([declared[c] for c in meta.component], dtype=bool)
         return non_smooth_rows(fun) & ~exempt
+
+    @cached_property
+    def x_order(self) -> int:
+        """Order of the Taylor form in X over a box (``options.x_order``: 1 or 2)."""
+        order = self.options.get("x_order", 2)
+        if order not in (1, 2) or isinstance(order, bool):
+            raise ValueError(f"taylor backend: x_order must be 1 or 2, not {order!r}")
+        return int(order)
+
+    def second_order_x(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
+                       x_hi: np.ndarray, at_mid: tuple[np.ndarray, np.ndarray] | None = None,
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """The second-order form in X alone (module doc), per box and row.
+
+        ``fun`` is a span's :meth:`~motionspec.backends.base.Backend.bound`; ``at_mid`` the
+        point-X enclosure at the boxes' midpoints if already computed. Rows in
+        :attr:`rough` get the whole line: the form assumes smooth rows.
+        """
+        n = len(u_lo)
+        xl, xh = tile(x_lo, n), tile(x_hi, n)
+        xm = 0.5 * (xl + xh)
+        if at_mid is None:
+            at_mid = self._enclose_span(fun, u_lo, u_hi, xm, xm)
+        moving = tuple(int(i) for i in np.flatnonzero((xh != xl).any(axis=0)))
+        k = len(moving)
+        if k == 0:
+            return at_mid
+        ub = (u_lo[:, None], u_hi[:, None])
+        dl, dh = outward(xl[:, moving] - xm[:, moving], xh[:, moving] - xm[:, moving])
+        # Slope at the point X_m over the time interval; layout as in _enclose_span.
+        jac_lo, jac_hi = (a[0] for a in fun.jac_x([ub[0], xm], [ub[1], xm], moving))
+        jl = jac_lo.reshape(n, k, -1).transpose(0, 2, 1)
+        jh = jac_hi.reshape(n, k, -1).transpose(0, 2, 1)
+        slope = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
+        # Remainder: v_ij over the whole box times dX_i dX_j / 2 for i = j (in [0, a_i^2 / 2],
+        # a_i the radius: dX need not be centred to the ulp) and times dX_i dX_j for i < j
+        # (the pair counted twice), in [-a_i a_j, a_i a_j].
+        pairs = upper_pairs(k)
+        rad = np.maximum(-dl, dh)
+        i, j = (np.array(c) for c in zip(*pairs, strict=True))
+        c = np.nextafter(rad[:, i] * rad[:, j], np.inf)
+        diag = i == j
+        c = np.where(diag, np.nextafter(0.5 * c, np.inf), c)
+        c_lo = np.where(diag, 0.0, -c)
+        hess_lo, hess_hi = (a[0] for a in fun.hess_x([ub[0], xl], [ub[1], xh], moving))
+        hl = hess_lo.reshape(n, len(pairs), -1).transpose(0, 2, 1)
+        hh = hess_hi.reshape(n, len(pairs), -1).transpose(0, 2, 1)
+        rem = _mul(hl, hh, c_lo[:, None, :], c[:, None, :])
+        terms = [at_mid]
+        terms += [(slope[0][:, :, q], slope[1][:, :, q]) for q in range(k)]
+        terms += [(rem[0][:, :, p], rem[1][:, :, p]) for p in range(len(pairs))]
+        lo, hi = _add(*terms)
+        return np.where(self.rough, -np.inf, lo), np.where(self.rough, np.inf, hi)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         n = len(u_lo)
@@ -130,6 +193,9 @@ class TaylorBackend(Backend):
         lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
         if not point_x:
             lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
+            if self.x_order >= 2:
+                x2_lo, x2_hi = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
+                lo, hi = np.maximum(lo, x2_lo), np.minimum(hi, x2_hi)
 
         if point_x:
             if order >= 2:
