@@ -22,6 +22,13 @@ Graphs:
   sin/cos of the accumulated joint angles: 6 torques from q, qd, qdd;
 * ``RNEA 6-link + J``: the torques and their full Jacobian with respect to (q, qd, qdd), the
   kind of function the mean-value forms evaluate.
+
+These run on the default engine (the compiled VM, :mod:`motionspec.interval.native`, when a
+C compiler is available). A second table compares the two engines, native against numpy, on
+the HOAP-3 kick's certificate tapes (``SpanFunctions``: ``value``, ``d1`` and ``jac_x``) at
+``--kick-boxes`` boxes (time intervals of 1/100 of a span, X within 1e-3 of the initial
+guess): the median of ``--kick-repeats`` calls, boxes per second and the speed-up (numpy
+calls over ``--numpy-seconds`` are timed once). ``--no-kick`` skips it.
 """
 
 from __future__ import annotations
@@ -160,6 +167,58 @@ def check_points(
     return n_points, checked, outside, time.perf_counter() - t0
 
 
+def kick_comparison(box_counts: list[int], repeats: int, numpy_seconds: float
+                    ) -> list[dict[str, Any]]:
+    """Native against numpy on the kick's value, d1 and jac_x tapes; prints a table."""
+    from motionspec.backends.spans import SpanFunctions, span_coefficients
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec.loader import load_task
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    problem = compile_task(load_task(os.path.join(root, "tasks", "hoap3_kick.yaml")))
+    spans = SpanFunctions(problem)
+    x0 = np.asarray(problem.initial_guess(), dtype=float)
+    poly = span_coefficients(problem, 0)[None, :]
+    header = (f"{'kick tape':<10}{'instr.':>8}{'boxes':>8}{'native ms':>11}{'numpy ms':>11}"
+              f"{'native boxes/s':>16}{'numpy boxes/s':>15}{'ratio':>8}")
+    print()
+    print(header)
+    print("-" * len(header))
+    rows: list[dict[str, Any]] = []
+
+    def median_call(F: IntervalFunction, lo: list[np.ndarray], hi: list[np.ndarray]) -> float:
+        t = time.perf_counter()
+        F(lo, hi)  # warm-up (work arrays); also the first timing of a slow call
+        first = time.perf_counter() - t
+        if first > numpy_seconds:
+            return first
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            F(lo, hi)
+            times.append(time.perf_counter() - t)
+        return float(np.median(times))
+
+    for name in ("value", "d1", "jac_x"):
+        fast = getattr(spans, name)
+        slow = IntervalFunction(fast.function, engine="numpy")
+        for n in box_counts:
+            rng = np.random.default_rng(n)
+            u_lo = rng.uniform(0, 0.99, (n, 1))
+            x = x0 + rng.uniform(-1e-3, 1e-3, (n, problem.n_x))
+            lo, hi = [u_lo, x - 1e-4, poly], [u_lo + 0.01, x + 1e-4, poly]
+            t_native = median_call(fast, lo, hi)
+            t_numpy = median_call(slow, lo, hi)
+            print(f"{name if n == box_counts[0] else '':<10}"
+                  f"{fast.n_instructions if n == box_counts[0] else '':>8}{n:>8}"
+                  f"{t_native * 1e3:>11.2f}{t_numpy * 1e3:>11.1f}{n / t_native:>16,.0f}"
+                  f"{n / t_numpy:>15,.0f}{t_numpy / t_native:>8.1f}")
+            rows.append({"kick_tape": name, "instructions": fast.n_instructions, "boxes": n,
+                         "engine": fast.engine, "native_seconds": t_native,
+                         "numpy_seconds": t_numpy})
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--boxes", default="1,100,1000,10000", help="box counts to time")
@@ -167,6 +226,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check-boxes", type=int, default=1000)
     parser.add_argument("--points-per-box", type=int, default=1000)
     parser.add_argument("--json", default=None, help="also write the numbers to this file")
+    parser.add_argument("--kick-boxes", default="100,1000,10000",
+                        help="box counts of the native-vs-numpy table")
+    parser.add_argument("--kick-repeats", type=int, default=5, help="calls per timing (median)")
+    parser.add_argument("--numpy-seconds", type=float, default=5.0,
+                        help="a call slower than this is timed once")
+    parser.add_argument("--no-kick", action="store_true", help="skip the kick's engines table")
     args = parser.parse_args(argv)
     box_counts = [int(b) for b in args.boxes.split(",")]
 
@@ -187,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
         t_build = time.perf_counter()
         F = IntervalFunction(f)
         t_build = time.perf_counter() - t_build
+        if name == "random DAG":
+            print(f"(engine: {F.engine})")
         n_points, checked, outside, t_check = check_points(
             f, F, args.check_boxes, args.points_per_box, seed=42
         )
@@ -221,6 +288,9 @@ def main(argv: list[str] | None = None) -> int:
                 "values_outside": outside,
             }
         )
+    if not args.no_kick:
+        rows += kick_comparison([int(b) for b in args.kick_boxes.split(",")],
+                                args.kick_repeats, args.numpy_seconds)
     print(f"load at end {os.getloadavg()[0]:.2f}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

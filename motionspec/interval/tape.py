@@ -10,6 +10,11 @@ as one numpy call on a (members x boxes) block, so the Python overhead is per (l
 operation), not per instruction or per box: a 6-link planar RNEA torque-plus-Jacobian tape of
 1,600 instructions runs in ~125 numpy batches.
 
+By default the same single-assignment values run on a compiled interval virtual machine
+instead (:mod:`motionspec.interval.native`: one C library for all tapes, the same rules
+operation by operation, several threads per call), 3-20x faster; tapes with an operation it
+does not implement, and machines without a C compiler, use the numpy engine.
+
 Why hand-written
 ----------------
 * Codac 2 evaluates a CasADi graph's shared sub-expressions as a tree (a 6-DOF torque took
@@ -60,6 +65,7 @@ Usage notes for callers
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import heapq
 import math
@@ -564,7 +570,7 @@ class IntervalFunction:
         builds or loads the compiled VM on first use)."""
         return "native" if self._native_library() is not None else "numpy"
 
-    def _native_library(self) -> Any:
+    def _native_library(self) -> ctypes.CDLL | None:
         """The VM library for this tape, or None to use numpy."""
         if self._native is None:
             return None
