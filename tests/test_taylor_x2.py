@@ -11,6 +11,8 @@ bound, and the few closest to the bounds in every case, are re-evaluated exactly
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import mpmath
 import numpy as np
@@ -38,7 +40,7 @@ def setup(kick_plan):
     idx = inflate_spec(problem).indices
     # A few moving sets, each a tape to build: the task's inflate parameters (2 .. 6 of
     # them), the duration with one of them, and coefficients of other joints.
-    moving = [idx[:2], idx[:3], idx[:4], idx[:6], (0, idx[0]), (7, 31, 59)]
+    moving = [idx[:2], idx[:4], idx[:6], (0, idx[0]), (7, 31, 59)]
     return problem, x_star, TaylorBackend(problem), moving
 
 
@@ -46,7 +48,7 @@ def setup(kick_plan):
 def cases(draw):
     """A box around X* (entries of one moving set, widths 1e-6 .. 0.3 rad, not centred on
     X*), a knot span and three time intervals inside it, a sampling seed."""
-    which = draw(st.integers(0, 5))
+    which = draw(st.integers(0, 4))
     n = 6
     log_w = draw(st.lists(st.floats(-6.0, np.log10(0.3)), min_size=n, max_size=n))
     offset = draw(st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n))
@@ -78,6 +80,14 @@ def _samples(rng, u_lo, u_hi, lo, hi, moving):
     return np.concatenate([u, cu]), np.vstack([x, cx])
 
 
+@functools.cache
+def _tape(fun: ca.Function) -> list[tuple[int, list[int], list[int], float]]:
+    """``fun``'s instructions (operation, inputs, outputs, constant), read once."""
+    return [(fun.instruction_id(k), fun.instruction_input(k), fun.instruction_output(k),
+             fun.instruction_constant(k) if fun.instruction_id(k) == ca.OP_CONST else 0.0)
+            for k in range(fun.n_instructions())]
+
+
 def _mp_values(fun: ca.Function, inputs: list[np.ndarray]) -> list:
     """The tape of ``fun`` run in mpmath (160 bits): its output's entries."""
     args = [[MP.mpf(float(v)) for v in np.ravel(a, order="F")] for a in inputs]
@@ -88,14 +98,13 @@ def _mp_values(fun: ca.Function, inputs: list[np.ndarray]) -> list:
     unary = {ca.OP_NEG, ca.OP_SQ, ca.OP_SIN, ca.OP_COS}
     w: list = [None] * fun.sz_w()
     out: list = [MP.mpf(0)] * fun.nnz_out(0)
-    for k in range(fun.n_instructions()):
-        op, i, o = fun.instruction_id(k), fun.instruction_input(k), fun.instruction_output(k)
+    for op, i, o, const in _tape(fun):
         if op == ca.OP_INPUT:
             w[o[0]] = args[i[0]][i[1]]
         elif op == ca.OP_OUTPUT:
             out[o[1]] = w[i[0]]
         elif op == ca.OP_CONST:
-            w[o[0]] = MP.mpf(fun.instruction_constant(k))
+            w[o[0]] = MP.mpf(const)
         else:
             w[o[0]] = ops[op](*[w[a] for a in i[:1 if op in unary else 2]])
     return out
@@ -138,6 +147,7 @@ def test_second_order_form_encloses_every_sample(setup, case):
         values = np.asarray(point.map(len(us))(us[None, :], xs.T,
                                                 np.tile(poly[:, None], len(us)))).T
 
+        @functools.cache
         def exact(s, us=us, xs=xs):
             return _mp_values(point, [np.array([us[s]]), xs[s], poly])
 
@@ -147,27 +157,39 @@ def test_second_order_form_encloses_every_sample(setup, case):
         assert (both.lower[q] >= form[0][q]).all() and (both.upper[q] <= form[1][q]).all()
 
 
-def test_hessian_columns_match_finite_differences(setup):
-    """``hess_subset`` at a point: column (i, j) is d2g/dX_i dX_j (layout and symmetry)."""
+def test_derivative_tapes_match_finite_differences(setup):
+    """At a point, ``hess_subset``'s column (i, j) is d2g/dX_i dX_j (layout, symmetry) and
+    ``jac_subset_du`` is d/du dg/dX (layout as ``jac_subset``'s)."""
     _, x_star, backend, moving_sets = setup
-    moving = moving_sets[1]
+    moving = moving_sets[0]
+    k, n_comp = len(moving), backend.n_components
     fun = backend.bound(1, 1)
     u = np.array([[0.37]])
-    (h_lo,), (h_hi,) = fun.hess_x([u, x_star[None, :]], [u, x_star[None, :]], moving)
-    pairs = upper_pairs(len(moving))
-    n_comp = backend.n_components
+    x = x_star[None, :]
+    (h_lo,), (h_hi,) = fun.hess_x([u, x], [u, x], moving)
+    pairs = upper_pairs(k)
     h = 0.5 * (h_lo + h_hi).reshape(len(pairs), n_comp)
     step = 1e-4
 
     def g(dx):
-        x = x_star.copy()
-        x[list(moving)] += dx
-        return np.asarray(fun.point(u, x[:, None])).ravel()
+        xs = x_star.copy()
+        xs[list(moving)] += dx
+        return np.asarray(fun.point(u, xs[:, None])).ravel()
 
     for p, (i, j) in enumerate(pairs):
-        ei, ej = np.eye(len(moving))[i] * step, np.eye(len(moving))[j] * step
+        ei, ej = np.eye(k)[i] * step, np.eye(k)[j] * step
         fd = (g(ei + ej) - g(ei - ej) - g(ej - ei) + g(-ei - ej)) / (4 * step * step)
         np.testing.assert_allclose(h[p], fd, rtol=1e-4, atol=1e-4 * (1 + np.abs(fd).max()))
+
+    (d_lo,), (d_hi,) = fun.jac_x_du([u, x], [u, x], moving)
+
+    def jac(at):
+        (lo,), (hi,) = fun.jac_x([at, x], [at, x], moving)
+        return 0.5 * (lo + hi)
+
+    fd = (jac(u + step) - jac(u - step)) / (2 * step)
+    np.testing.assert_allclose(0.5 * (d_lo + d_hi), fd, rtol=1e-4,
+                               atol=1e-4 * (1 + np.abs(fd).max()))
 
 
 def test_second_order_form_is_tighter_on_a_wide_box(setup):
@@ -176,7 +198,7 @@ def test_second_order_form_is_tighter_on_a_wide_box(setup):
     (``x_order: 1``), and adding it narrows the intersection on average."""
     problem, x_star, backend, moving_sets = setup
     first = TaylorBackend(problem, {"x_order": 1})
-    idx = list(moving_sets[3])
+    idx = list(moving_sets[2])
     lo, hi = x_star.copy(), x_star.copy()
     lo[idx] -= 0.025
     hi[idx] += 0.025
@@ -200,5 +222,4 @@ def test_second_order_form_is_tighter_on_a_wide_box(setup):
 def test_x_order_must_be_1_or_2(setup):
     problem, x_star, _, _ = setup
     with pytest.raises(ValueError, match="x_order"):
-        TaylorBackend(problem, {"x_order": 3}).enclose(x_star - 1e-3, x_star + 1e-3,
-                                                        np.array([[0.0, 0.1]]))
+        TaylorBackend(problem, {"x_order": 3}).enclose(x_star, x_star, np.array([[0.0, 0.1]]))

@@ -107,6 +107,9 @@ class _Bound:
         fun = self._f.jac_x if moving is None else self._f.jac_subset(moving)
         return self._call(fun, lo, hi)
 
+    def jac_x_du(self, lo, hi, moving: tuple[int, ...]):
+        return self._call(self._f.jac_subset_du(moving), lo, hi)
+
     def hess_x(self, lo, hi, moving: tuple[int, ...]):
         return self._call(self._f.hess_subset(moving), lo, hi)
 

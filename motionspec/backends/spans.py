@@ -54,12 +54,14 @@ class SpanFunctions:
 
     Each takes inputs ``(u, X, poly)`` (boxes of shape (n, 1), (n, n_x) and the span's
     :func:`span_coefficients` as point intervals) and returns the values (``value``),
-    ``dv/du`` (``d1``), ``d2v/du2`` (``d2``), ``dv/dX`` (``jac_x``) or the upper triangle of
-    ``d2v/dX2`` over some entries (``hess_subset``).
+    ``dv/du`` (``d1``), ``d2v/du2`` (``d2``), ``dv/dX`` (``jac_x``), and over some entries of
+    X ``dv/dX`` (``jac_subset``), its derivative along u (``jac_subset_du``) or the upper
+    triangle of ``d2v/dX2`` (``hess_subset``).
     """
 
     problem: Problem
     _jac_cache: dict = field(default_factory=dict, repr=False)
+    _jac_du_cache: dict = field(default_factory=dict, repr=False)
     _hess_cache: dict = field(default_factory=dict, repr=False)
 
     @cached_property
@@ -100,6 +102,15 @@ class SpanFunctions:
             self._jac_cache[moving] = self._interval(
                 "jac_sub", lambda u, x, v: ca.jacobian(v, x[list(moving)]))
         return self._jac_cache[moving]
+
+    def jac_subset_du(self, moving: tuple[int, ...]) -> IntervalFunction:
+        """``d/du dv/dX[moving]`` (forward mode, as ``d1``): the mean value in time of the
+        slope the second-order form in X takes at the box's centre."""
+        if moving not in self._jac_du_cache:
+            self._jac_du_cache[moving] = self._interval(
+                "jac_sub_du",
+                lambda u, x, v: ca.jtimes(ca.jacobian(v, x[list(moving)]), u, ca.SX(1)))
+        return self._jac_du_cache[moving]
 
     def hess_subset(self, moving: tuple[int, ...]) -> IntervalFunction:
         """``d2v/(dX_i dX_j)`` for ``i <= j`` in ``moving``: one column per pair, in the order

@@ -10,10 +10,11 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
   ``T(X_m) + sum_i v_i([u], X_m) dX_i + 1/2 sum_ij v_ij([u], [X]) dX_i dX_j`` over the
   entries that move, ``dX = [X] - X_m``: Taylor's theorem in X with the Lagrange remainder at
   each fixed u, then enclosed over ``[u]``. The slope is taken at the point X_m, so its
-  overestimate does not grow with the box; only the Hessian (upper triangle, ``i <= j``) is
+  overestimate does not grow with the box, and is intersected with its own mean value in u,
+  ``v_i(m, X_m) + v_iu([u], X_m) [-r, r]``; only the Hessian (upper triangle, ``i <= j``) is
   over the whole box, and it multiplies the square of the box's radius. The kick's inflated
-  boxes need far fewer pieces with it (``benchmarks/README.md``); ``x_order: 1`` drops it
-  (a tape about 3x the Jacobian's is then never built)
+  boxes need far fewer pieces with it, and a larger box certifies (``benchmarks/README.md``);
+  ``x_order: 1`` drops it (its two tapes, about 6x the Jacobian's, are then never built)
 - second order in time (point X): ``v(m) + v_u(m) [-r, r] + v_uu([u]) [0, r^2] / 2``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
@@ -135,8 +136,16 @@ class TaylorBackend(Backend):
             return at_mid
         ub = (u_lo[:, None], u_hi[:, None])
         dl, dh = outward(xl[:, moving] - xm[:, moving], xh[:, moving] - xm[:, moving])
-        # Slope at the point X_m over the time interval; layout as in _enclose_span.
+        # Slope at the point X_m over the time interval, intersected with its own mean value
+        # in u (the time intervals B&B leaves are short, so this is the tighter one there).
+        m = 0.5 * (u_lo + u_hi)
+        r = np.nextafter(np.maximum(u_hi - m, m - u_lo), np.inf)[:, None]
         jac_lo, jac_hi = (a[0] for a in fun.jac_x([ub[0], xm], [ub[1], xm], moving))
+        jc = [a[0] for a in fun.jac_x([m[:, None], xm], [m[:, None], xm], moving)]
+        ju = [a[0] for a in fun.jac_x_du([ub[0], xm], [ub[1], xm], moving)]
+        mv_lo, mv_hi = _add(jc, _mul_sym(ju[0], ju[1], r))
+        jac_lo, jac_hi = np.maximum(jac_lo, mv_lo), np.minimum(jac_hi, mv_hi)
+        # Layout as in _enclose_span.
         jl = jac_lo.reshape(n, k, -1).transpose(0, 2, 1)
         jh = jac_hi.reshape(n, k, -1).transpose(0, 2, 1)
         slope = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
@@ -163,6 +172,7 @@ class TaylorBackend(Backend):
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         n = len(u_lo)
         order = int(self.options.get("order", 2))
+        x_order = self.x_order  # a bad option fails here, before any tape is built
         xl, xh = tile(x_lo, n), tile(x_hi, n)
         point_x = bool(np.array_equal(xl, xh))
         m = 0.5 * (u_lo + u_hi)
@@ -193,7 +203,7 @@ class TaylorBackend(Backend):
         lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
         if not point_x:
             lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
-            if self.x_order >= 2:
+            if x_order >= 2:
                 x2_lo, x2_hi = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
                 lo, hi = np.maximum(lo, x2_lo), np.minimum(hi, x2_hi)
 
