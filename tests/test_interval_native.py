@@ -52,6 +52,7 @@ OPS: dict[str, tuple[Callable[[Any], Any], Callable[..., Any], bool]] = {
     "mul_const": (lambda x: 2.75 * x[0], lambda a, b: mp.mpf(2.75) * a, True),
     "mul_neg_const": (lambda x: -0.3 * x[0], lambda a, b: mp.mpf(-0.3) * a, True),
     "div_const": (lambda x: x[0] / 3.0, lambda a, b: a / 3, True),
+    "inv": (lambda x: 1.0 / x[0], lambda a, b: 1 / a, True),
     "sq": (lambda x: x[0] * x[0], lambda a, b: a * a, True),
     "twice": (lambda x: x[0] + x[0], lambda a, b: 2 * a, True),
     "neg": (lambda x: -x[0], lambda a, b: -a, True),
@@ -178,8 +179,9 @@ def test_operation_matches_numpy_and_mpmath(name: str, seed: int,
     uses_y = name in ("add", "sub", "mul", "div", "fmin", "fmax")
     nan_in = nan_in if uses_y else np.isnan(lo[:, 0]) | np.isnan(hi[:, 0])
     assert np.all(np.isneginf(nlo[nan_in])) and np.all(np.isposinf(nhi[nan_in]))
-    if name == "div":
-        zero = (lo[:, 1] <= 0) & (hi[:, 1] >= 0)
+    if name in ("div", "inv"):
+        zero = (lo[:, 1] <= 0) & (hi[:, 1] >= 0) if name == "div" else (lo[:, 0] <= 0) & (
+            hi[:, 0] >= 0)
         assert np.all(np.isneginf(nlo[zero])) and np.all(np.isposinf(nhi[zero]))
     rng = np.random.default_rng(seed)
     oracle = OPS[name][1]
