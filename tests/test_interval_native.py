@@ -202,10 +202,10 @@ _MP_OPS: dict[int, Callable[..., Any]] = {
     ca.OP_DIV: lambda a, b: a / b, ca.OP_NEG: lambda a: -a, ca.OP_SQ: lambda a: a * a,
     ca.OP_TWICE: lambda a: 2 * a, ca.OP_SIN: mp.sin, ca.OP_COS: mp.cos, ca.OP_EXP: mp.exp,
     ca.OP_TANH: mp.tanh, ca.OP_SQRT: mp.sqrt, ca.OP_ASSIGN: lambda a: a,
-    ca.OP_INV: lambda a: 1 / a,
+    ca.OP_INV: lambda a: 1 / a, ca.OP_FABS: abs, ca.OP_LOG: mp.log, ca.OP_TAN: mp.tan,
 }
 _UNARY_CODES = {ca.OP_NEG, ca.OP_SQ, ca.OP_TWICE, ca.OP_SIN, ca.OP_COS, ca.OP_EXP, ca.OP_TANH,
-                ca.OP_SQRT, ca.OP_ASSIGN, ca.OP_INV}
+                ca.OP_SQRT, ca.OP_ASSIGN, ca.OP_INV, ca.OP_FABS, ca.OP_LOG, ca.OP_TAN}
 
 
 def mp_tape(f: ca.Function, args: list[np.ndarray]) -> list[list[Any]]:
