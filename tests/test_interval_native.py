@@ -412,3 +412,21 @@ def test_corrupt_cache_is_rebuilt_and_concurrent_first_uses(tmp_path: Path) -> N
     assert _run({}, tmp_path) == {"engine": "native", "ok": True, "strict": "ran"}
     sidecar = (lib.parent / (lib.name + ".sha256")).read_text().split()
     assert int(sidecar[0]) == lib.stat().st_size > 1000
+
+
+def test_inputs_constants_and_broadcast_inputs_as_outputs() -> None:
+    """Outputs that are inputs or constants, a structural zero, and a one-box input
+    broadcast to every box: the same as numpy."""
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p", 2)
+    out = ca.vertcat(x[0], ca.SX(3.5), x[1] * p[0], p[1], x[0] * x[0] + p[0])
+    out = ca.vertcat(out, ca.SX(1, 1))  # a structural zero
+    f = ca.Function("f", [x, p], [out])
+    lo, hi = random_boxes(11, 100, 2)
+    p_lo, p_hi = np.array([[0.5, -2.0]]), np.array([[0.75, 1.0]])
+    fast, slow = IntervalFunction(f), IntervalFunction(f, engine="numpy")
+    assert fast.engine == "native"
+    for dense in (True, False):
+        call = (lambda F: F) if dense else (lambda F: F.call_nonzeros)
+        (a_lo,), (a_hi,) = call(fast)([lo, p_lo], [hi, p_hi])
+        (b_lo,), (b_hi,) = call(slow)([lo, p_lo], [hi, p_hi])
+        assert same(a_lo, b_lo) and same(a_hi, b_hi)

@@ -250,7 +250,7 @@ def build_program(
             code.append((_STORE, dst, row[vid], row[vid]))
             param.append(0.0)
     for vid in early:
-        if vid not in last_use or (last_use[vid] == vid and vid not in pinned):
+        if last_use[vid] == vid and vid not in pinned:
             free.append(row[vid])  # read by nothing but its own stores
     for vid, v in enumerate(values):
         if v.fn is None or not live[vid]:
@@ -334,10 +334,10 @@ class NativeEngine:
         flat_hi = np.concatenate([np.ravel(a) for a in ins_hi]) if ins_hi else np.zeros(1)
         starts = np.concatenate([[0], np.cumsum([a.size for a in ins_lo])]).astype(np.int64)
         cols = np.asarray([a.shape[1] for a in ins_lo] or [1], dtype=np.int64)
-        step = (cols[p.load_input] != 1).astype(np.int64) if len(p.load_input) else cols[:0]
-        src = (starts[p.load_input] + p.load_nz * cols[p.load_input]).astype(np.int64)
-        src = np.ascontiguousarray(src)
-        step = np.ascontiguousarray(step)
+        # a load reads its nonzero's row of the input; a broadcast input (one box) step 0
+        step = np.ascontiguousarray(cols[p.load_input] != 1, dtype=np.int64)
+        src = np.ascontiguousarray(starts[p.load_input] + p.load_nz * cols[p.load_input],
+                                   dtype=np.int64)
         # rows that no instruction stores (structural zeros) stay 0
         out_lo = np.zeros((p.n_out_rows, n))
         out_hi = np.zeros((p.n_out_rows, n))
