@@ -244,6 +244,13 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         out_of_budget = count >= max_pieces or (deadline is not None
                                                 and time.perf_counter() > deadline)
         final = good | (depth >= max_depth) | out_of_budget
+        if not final.all():
+            # A piece whose centre already breaks a limit holds a true violation: no split
+            # can prove it, so it is left as it is (and classified below) instead of being
+            # bisected to max_depth, which on a violated motion costs 2**max_depth pieces.
+            open_ = np.flatnonzero(~final)
+            final[open_[_violated_at_centre(problem, backend, ivs[open_], blo[open_],
+                                            bhi[open_], ex[open_])]] = True
         done.append((ivs[final], blo[final], bhi[final], ex[final], ids[final]))
         bad = ~final
         ivs, blo, bhi, ids = ivs[bad], blo[bad], bhi[bad], ids[bad]
@@ -362,6 +369,21 @@ def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray
         sens = np.where(np.isfinite(sens), sens, np.inf)
         col[rows] = np.asarray(moving)[np.argmax(sens, axis=1)]
     return col
+
+
+def _violated_at_centre(problem, backend, ivs, blo, bhi, ex) -> np.ndarray:
+    """Per piece: whether the motion at the centre of its box breaks, at the middle of its
+    time interval, a row the piece has not proven (float evaluation)."""
+    hit = np.zeros(len(ivs), dtype=bool)
+    owner = np.array([span_of(problem, a, b) for a, b in ivs], dtype=int)
+    for j in np.unique(owner):
+        rows = np.flatnonzero(owner == j)
+        mid = 0.5 * (ivs[rows, 0] + ivs[rows, 1])
+        u, _ = local_time(problem, j, mid, mid)
+        xm = 0.5 * (blo[rows] + bhi[rows])
+        vals = np.asarray(backend.bound(j).point(np.clip(u, 0.0, 1.0)[None, :], xm.T)).T
+        hit[rows] = ((vals > 0) & (ex[rows] > 0)).any(axis=1)
+    return hit
 
 
 def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):

@@ -150,12 +150,16 @@ def certify_optimum(problem: Problem, x_star: np.ndarray, backend: Backend,
                                 "re-run motionspec plan")
     cert = certify(problem, x_star, x_star, backend, intervals=spec.intervals)
     if not cert.certified:
-        family, worst = max(cert.by_family().items(), key=lambda kv: kv[1])
+        if cert.violations:  # a sampled instant past a limit: say where, by how much
+            s, c, v, _ = max(cert.violations, key=lambda item: item[2])
+            why = f"{cert.components[c]} is past its limit by {v:.3g} at s = {s:.4g}"
+        else:
+            family, worst = max(cert.by_family().items(), key=lambda kv: kv[1])
+            why = f"{family} exceeds its limit bound by {worst:.3g}"
         raise NotCertifiedError(
             Origin(str(problem.task.file), None, "inflate"),
-            f"the plan's motion X* is not certified ({family} exceeds its limit bound by "
-            f"{worst:.3g})", "plan with a verified backend (backend: {name: taylor}) or "
-            "check the plan with motionspec verify")
+            f"the plan's motion X* is not certified ({why})", "plan with a verified backend "
+            "(backend: {name: taylor}) or check the plan with motionspec verify")
     return _certified(cert)
 
 

@@ -640,9 +640,12 @@ def test_plan_with_an_unwritable_cache_warns_in_one_line(tmp_path) -> None:
 def test_sigint_during_ipopt_exits_130_and_writes_nothing(tmp_path) -> None:
     out = tmp_path / "plan.json"
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "FORCE_COLOR")}
+    # A shell without job control starts background jobs with SIGINT ignored, and the child
+    # would inherit that: give it the disposition of a program run from a terminal.
     proc = subprocess.Popen([sys.executable, "-m", "motionspec", "plan", str(KICK), "-o",
                              str(out)], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert proc.stderr is not None
     seen = []
     for line in proc.stderr:  # progress lines; the solve starts after "solving with IPOPT"

@@ -301,7 +301,9 @@ def _pow_iv(x: tuple[Any, Any], y: tuple[Any, Any]) -> Any:
     if x[0] > 0:
         return _ends(IV.exp(_iv(y) * IV.log(_iv(x))))
     if x[0] >= 0 and y[0] > 0:
-        return _widen(MP.mpf(0), max(x[1] ** y[0], x[1] ** y[1]))
+        # x**y >= 0 exactly here: widening the 0 below it would put a following sqrt or log
+        # outside its domain and make the oracle call a sound enclosure undefined.
+        return MP.mpf(0), _widen(MP.mpf(0), max(x[1] ** y[0], x[1] ** y[1]))[1]
     if y[0] == y[1] and MP.isint(y[0]):
         n = int(y[0])
         if n == 0:
