@@ -1,11 +1,14 @@
 """Feasible-box inflation of the HOAP-3 kick: the seed's six parameters, and all 61.
 
 Run:  .venv/bin/python benchmarks/bench_inflate.py [--repeats 3] [--all-seconds 900]
+                                                   [--x-order 2]
 
 Plans (and certifies) the kick once, then times `inflate` in-process for the task's six
 parameters (median of the repeats) and once for every parameter of X (61: the duration and
 the 60 B-spline coefficients), with a time budget. Prints delta, the certificate's status and
-pieces, whether a box 5% larger is refuted or unproven, and seconds.
+pieces, whether a box 5% larger is refuted or unproven, and seconds. ``--x-order`` sets the
+taylor backend's ``x_order`` (1: first-order forms in X only; 2, the default: the
+second-order form too).
 """
 
 from __future__ import annotations
@@ -42,9 +45,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--all-seconds", type=float, default=900.0,
                         help="time budget of the 61-parameter inflation")
+    parser.add_argument("--x-order", type=int, choices=(1, 2), default=2,
+                        help="order of the taylor backend's forms in X over a box")
     args = parser.parse_args()
-    print(f"machine: {machine()}")
+    print(f"machine: {machine()}; x_order {args.x_order}")
     task = load_task(ROOT / "tasks" / "hoap3_kick.yaml")
+    task = replace(task, backend=replace(
+        task.backend, options={**task.backend.options, "x_order": args.x_order}))
     result = plan(task)
     problem, x_star = result.problem, result.x
     print(f"plan: certified={result.certified}, T = {x_star[0]:.4f} s")

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from motionspec.backends.spans import local_time, partition, span_coefficients, span_of, upper_pairs
-from motionspec.backends.taylor import TaylorBackend
+from motionspec.backends.taylor import X2_MAX_MOVING, TaylorBackend
 from motionspec.inflate import inflate_spec
 
 MP = mpmath.MPContext()
@@ -223,3 +223,16 @@ def test_x_order_must_be_1_or_2(setup):
     problem, x_star, _, _ = setup
     with pytest.raises(ValueError, match="x_order"):
         TaylorBackend(problem, {"x_order": 3}).enclose(x_star, x_star, np.array([[0.0, 0.1]]))
+
+
+def test_boxes_moving_many_entries_keep_the_first_order_forms(setup, monkeypatch):
+    """Past X2_MAX_MOVING entries no Hessian tape is built (all 61 would take minutes)."""
+    problem, x_star, _, _ = setup
+    backend = TaylorBackend(problem)
+    monkeypatch.setattr(backend.functions, "hess_subset", None)  # calling it would fail
+    idx = np.arange(1, X2_MAX_MOVING + 2)
+    lo, hi = x_star.copy(), x_star.copy()
+    lo[idx] -= 1e-4
+    hi[idx] += 1e-4
+    enc = backend.enclose(lo, hi, np.array([[0.0, 0.05]]))
+    assert np.isfinite(enc.upper).all()

@@ -14,7 +14,8 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
   ``v_i(m, X_m) + v_iu([u], X_m) [-r, r]``; only the Hessian (upper triangle, ``i <= j``) is
   over the whole box, and it multiplies the square of the box's radius. The kick's inflated
   boxes need far fewer pieces with it, and a larger box certifies (``benchmarks/README.md``);
-  ``x_order: 1`` drops it (its two tapes, about 6x the Jacobian's, are then never built)
+  ``x_order: 1`` drops it (its two tapes, about 6x the Jacobian's, are then never built),
+  and boxes moving more than :data:`X2_MAX_MOVING` entries go without it
 - second order in time (point X): ``v(m) + v_u(m) [-r, r] + v_uu([u]) [0, r^2] / 2``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
@@ -40,6 +41,11 @@ import numpy as np
 
 from motionspec.backends.base import Backend, outward, tile
 from motionspec.backends.spans import upper_pairs
+
+#: Boxes moving more entries of X than this keep the first-order forms: the Hessian tape
+#: grows with the pairs (kick: 49k instructions for 6 entries, 150k for 12, 296k for 24; all
+#: 61 do not build within minutes).
+X2_MAX_MOVING = 12
 
 #: Operations whose CasADi derivatives do not bound the function across a kink or a step.
 NON_SMOOTH = frozenset(getattr(ca, f"OP_{name}") for name in (
@@ -203,7 +209,7 @@ class TaylorBackend(Backend):
         lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
         if not point_x:
             lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
-            if x_order >= 2:
+            if x_order >= 2 and k <= X2_MAX_MOVING:
                 x2_lo, x2_hi = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
                 lo, hi = np.maximum(lo, x2_lo), np.minimum(hi, x2_hi)
 
