@@ -95,7 +95,10 @@ def test_box_enclosures_contain_samples(setup, span, a, radius, seed):
     """Taylor over (time interval) x (box of 6 coefficients): every motion in the box."""
     problem, x0, backends = setup
     rng = np.random.default_rng(seed)
-    moving = rng.choice(np.arange(1, len(x0)), size=6, replace=False)
+    # Three sets of six moving entries, drawn once: each set costs its own Hessian tape (the
+    # second-order form in X), so the examples vary the box and the interval more than the set.
+    sets = np.random.default_rng(7).permuted(np.tile(np.arange(1, len(x0)), (3, 1)), axis=1)
+    moving = sets[seed % 3, :6]
     x_lo, x_hi = x0.copy(), x0.copy()
     x_lo[moving] -= radius
     x_hi[moving] += radius
