@@ -16,7 +16,11 @@ What it measures (see benchmarks/README.md, "Atlas benchmark"), each build a fre
   (whose certificate ``Replanner.from_file`` replayed) with every equality residual
   <= 1e-6; ``--verify`` of them are re-checked from scratch by ``motionspec verify``;
 * **latency** of ``Atlas.solve`` from the loaded atlas, warm (every box's Replanner built,
-  ``--warmup`` uncounted solves), over the re-planned targets and over all targets;
+  ``--warmup`` uncounted solves), over the re-planned targets and over all targets: wall
+  time, and the calling thread's CPU time (what the wall time would be on an idle core);
+  ``--atlas DIR`` measures re-planning (success, checks, latency) from an atlas already
+  built (e.g. with ``--keep DIR``, or before and after a change of ``Atlas.solve``) and
+  builds nothing;
 * **scaling**: a smaller atlas (``--scale-boxes`` seeds, ``--batch`` 2 so that both builds
   seed the same targets) with 1 worker, then with 2;
 * **fault**: the 2-worker small build again, one worker process killed (SIGKILL)
@@ -100,6 +104,24 @@ def build(folder: Path, ranges: list[str], args: list[str],
             "killed": killed}
 
 
+def report_replan(rep: dict) -> None:
+    """Print the re-planning share, checks and latency of :func:`replan_targets`."""
+    print(f"re-planned {rep['replanned']} of {rep['targets']} uniform targets "
+          f"({100 * rep['replanned'] / rep['targets']:.1f} %); not certified: "
+          f"{rep['not_certified']}; motionspec verify exit codes {rep['verified']}")
+    for key, label in (("ms_ok", "re-planned targets"), ("ms_all", "all targets")):
+        m, c = rep[key], rep[f"cpu_{key}"]
+        if m:
+            print(f"latency over {label} ({m['n']}): median {m['median']:.3f} ms, "
+                  f"p99 {m['p99']:.3f} ms, max {m['max']:.3f} ms; CPU time of the "
+                  f"thread: median {c['median']:.3f} ms, p99 {c['p99']:.3f} ms")
+    if rep["first_box"] is not None:
+        print(f"re-planned by the first box tried: {100 * rep['first_box']:.0f} %; "
+              f"median SQP iterations {rep['iterations_median']:.0f}")
+    print(f"atlas load (every Replanner built, certificates replayed): "
+          f"{rep['atlas_load_s']:.1f} s; load {_load()}")
+
+
 def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
     """Success, certification checks and warm latency of ``Atlas.solve`` at ``n`` uniform
     targets of the range."""
@@ -118,14 +140,17 @@ def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
     for t in targets[:warmup]:
         _solve(atlas, t)
     times, ok_times, ok, bad, tried, iters = [], [], [], 0, [], []
+    cpu, ok_cpu = [], []
     for t in targets:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         found = _solve(atlas, t)
-        dt = time.perf_counter() - start
+        dt, dt_cpu = time.perf_counter() - start, time.thread_time() - start_cpu
         times.append(dt)
+        cpu.append(dt_cpu)
         if found is None:
             continue
         ok_times.append(dt)
+        ok_cpu.append(dt_cpu)
         sol, rp = found.solution, found.replanner
         tried.append(found.tried)
         iters.append(sol.iterations)
@@ -136,6 +161,7 @@ def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
     verified = _verify(ok[:verify]) if verify else []
     return {"atlas_load_s": load_s, "targets": n, "replanned": len(ok), "not_certified": bad,
             "verified": verified, "ms_all": _pct(times), "ms_ok": _pct(ok_times),
+            "cpu_ms_all": _pct(cpu), "cpu_ms_ok": _pct(ok_cpu),
             "first_box": float(np.mean(np.equal(tried, 1))) if tried else None,
             "iterations_median": float(np.median(iters)) if iters else None}
 
@@ -194,8 +220,17 @@ def main() -> None:
     ap.add_argument("--task", default=TASK, help="coverage atlas: task file (a kick)")
     ap.add_argument("--equalities", default=None,
                     help="coverage atlas: equalities re-planning keeps (default: all)")
+    ap.add_argument("--keep", type=Path, help="build the coverage atlas here (kept)")
+    ap.add_argument("--atlas", type=Path,
+                    help="only re-plan (latency, checks) from this atlas folder; no build")
     ap.add_argument("--json", type=Path, help="write the raw numbers here")
     args = ap.parse_args()
+    if args.atlas is not None:
+        rep = replan_targets(args.atlas, args.targets, args.warmup, args.verify)
+        report_replan(rep)
+        if args.json:
+            args.json.write_text(json.dumps({"replan": rep}, indent=1, default=str) + "\n")
+        return
     skip = set(filter(None, args.skip.split(",")))
     info = machine_info()
     print(f"# bench_atlas {info['date']}: {info['nproc']} cores, {info['cpu']}, Python "
@@ -205,7 +240,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-atlas-") as tmp:
         base = ["--box-seconds", str(args.box_seconds)]
         if "coverage" not in skip:
-            folder = Path(tmp) / "kick"
+            folder = args.keep or Path(tmp) / "kick"
             keep = ["--equalities", args.equalities] if args.equalities else []
             r = build(folder, RANGES, [*base, "--max-boxes", str(args.max_boxes),
                                        "--workers", str(args.workers), *keep],
@@ -215,19 +250,7 @@ def main() -> None:
             rep = replan_targets(folder, args.targets, args.warmup, args.verify)
             raw["coverage"] = {"build": {k: v for k, v in r.items() if k != "doc"},
                                "atlas": r["doc"]["coverage"], "replan": rep}
-            print(f"re-planned {rep['replanned']} of {rep['targets']} uniform targets "
-                  f"({100 * rep['replanned'] / rep['targets']:.1f} %); not certified: "
-                  f"{rep['not_certified']}; motionspec verify exit codes {rep['verified']}")
-            for key, label in (("ms_ok", "re-planned targets"), ("ms_all", "all targets")):
-                m = rep[key]
-                if m:
-                    print(f"latency over {label} ({m['n']}): median {m['median']:.3f} ms, "
-                          f"p99 {m['p99']:.3f} ms, max {m['max']:.3f} ms")
-            if rep["first_box"] is not None:
-                print(f"re-planned by the first box tried: {100 * rep['first_box']:.0f} %; "
-                      f"median SQP iterations {rep['iterations_median']:.0f}")
-            print(f"atlas load (every Replanner built, certificates replayed): "
-                  f"{rep['atlas_load_s']:.1f} s")
+            report_replan(rep)
         small = [*base, "--max-boxes", str(args.scale_boxes), "--batch", "2"]
         undisturbed = None
         if "scaling" not in skip:

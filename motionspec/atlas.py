@@ -43,6 +43,7 @@ and ``DIR`` and the task file at the same paths).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import logging
 import math
@@ -77,6 +78,10 @@ REACH_SPLITS = 10
 #: How many seeds of a round may sit within this many grid steps of each other: seeds too
 #: close together re-plan the same targets.
 SEED_SPACING = 3.0
+#: Cells of the index over the sub-boxes' outer enclosures that ``Atlas.solve`` tests a
+#: target against (about this many in all, split evenly over the ranges): testing every
+#: sub-box of every box (2^10 each) would cost ~0.1 ms per box on a loaded 2-core machine.
+INDEX_CELLS = 4096
 #: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
 RETRIES = 2
 
@@ -559,15 +564,14 @@ class Atlas:
 
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
-    and kept. Boxes are tried nearest first: by distance from the targets to the box's
-    covered grid targets and re-plannable samples, skipping a box whose guaranteed outer
-    hull (:func:`_outer`) excludes them (when the other targets are the task's).
+    and kept. When the other targets are the task's, a box is tried only if some sub-box of
+    its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets (a
+    box without a reach file: its outer hull); the boxes tried are ordered nearest first, by
+    distance from the targets to the box's covered grid targets and re-plannable samples.
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
                  equalities: Sequence[str] | None = None) -> None:
-        from scipy.spatial import cKDTree
-
         self.folder = folder
         self.doc = doc
         self.task = task
@@ -575,12 +579,20 @@ class Atlas:
         self.ranges = [TargetRange(r["name"], r["lower"], r["upper"]) for r in doc["ranges"]]
         self.names = tuple(r.name for r in self.ranges)
         self.default_targets: dict[str, float] = dict(task.targets)
+        self._other_defaults = [(n, v) for n, v in self.default_targets.items()
+                                if n not in self.names]
         self.grid = grid_targets(self.ranges, [r["points"] for r in doc["ranges"]])
         self.boxes = doc["boxes"]
         self.hulls = [(np.asarray(b["outer_hull"]["lower"]),
                        np.asarray(b["outer_hull"]["upper"])) for b in self.boxes]
-        points, owner = [], []
         covered = np.zeros(len(self.grid), dtype=bool)
+        # Per box, the normalised points that order the boxes (covered grid targets and
+        # re-plannable samples) and its reach file's sub-boxes: their outer enclosures,
+        # stacked over every box (one vectorised test per solve), and their centres in X.
+        points: list[np.ndarray] = []
+        sub_lo, sub_hi, sub_owner = [], [], []
+        self._sub_centres: list[np.ndarray | None] = []
+        self._sub_rows: list[int] = []  # first stacked row of each box's sub-boxes
         for k, b in enumerate(self.boxes):
             idx = np.asarray(b["covered"], dtype=int)
             if idx.size and (idx.min() < 0 or idx.max() >= len(self.grid)):
@@ -588,23 +600,77 @@ class Atlas:
                                        f"boxes[{k}].covered"), "indexes outside the grid",
                                 "rebuild it with motionspec atlas")
             covered[idx] = True
-            points.append(self.grid[idx])
-            owner += [k] * len(idx)
-            for pt in self._reach_samples(b):
-                points.append(pt[None])
-                owner.append(k)
+            reach_doc = self._reach_doc(b)
+            samples = np.zeros((0, len(self.names)))
+            self._sub_rows.append(sum(len(a) for a in sub_lo))
+            if reach_doc is None:
+                self._sub_centres.append(None)
+            else:
+                samples = np.asarray(reach_doc["replannable"]["samples"],
+                                     dtype=float).reshape(-1, len(self.names))
+                lo, hi = _outer(reach_doc)
+                sub_lo.append(lo)
+                sub_hi.append(hi)
+                sub_owner.append(np.full(len(lo), k, dtype=int))
+                sub = reach_doc["sub_boxes"]
+                self._sub_centres.append(0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
+                                                + np.asarray(sub["parameters_upper"],
+                                                             dtype=float)))
+            points.append(_normalise(np.vstack([self.grid[idx], samples]),
+                                           self.ranges))
         self.covered = self.grid[covered]
-        pts = np.vstack(points) if points else np.zeros((0, len(self.names)))
-        self._owner = np.asarray(owner, dtype=int)
-        self._tree = cKDTree(_normalise(pts, self.ranges)) if len(pts) else None
+        # Every box's points stacked, each box's a contiguous block, so that one
+        # np.minimum.reduceat gives each box's distance; a box without points gets one at
+        # infinity (reduceat needs non-empty blocks), which makes it last.
+        blocks = [pts if len(pts) else np.full((1, len(self.names)), np.inf)
+                  for pts in points]
+        self._all_points = (np.vstack(blocks) if blocks
+                            else np.zeros((0, len(self.names))))
+        self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
+        width = len(self.names)
+        self._sub_lo = np.vstack(sub_lo) if sub_lo else np.zeros((0, width))
+        self._sub_hi = np.vstack(sub_hi) if sub_hi else np.zeros((0, width))
+        self._sub_owner = np.concatenate(sub_owner) if sub_owner else np.zeros(0, dtype=int)
+        self._sub_mid = _normalise(0.5 * (self._sub_lo + self._sub_hi), self.ranges)
+        self._no_reach = [k for k, c in enumerate(self._sub_centres) if c is None]
+        self._index_cells()
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
 
-    def _reach_samples(self, box: dict[str, Any]) -> np.ndarray:
+    def _index_cells(self) -> None:
+        """A uniform grid of cells over the enclosures' bounding box, each listing the
+        sub-box rows whose enclosure meets it: a target is tested against its cell's rows
+        only. ``floor((v - lo) / width)`` is monotone in ``v``, so a target inside an
+        enclosure falls in a cell between those of the enclosure's corners."""
+        width = len(self.names)
+        self._cell_lo = self._sub_lo.min(axis=0) if len(self._sub_lo) else np.zeros(width)
+        top = self._sub_hi.max(axis=0) if len(self._sub_hi) else np.zeros(width)
+        self._cell_n = max(1, round(INDEX_CELLS ** (1 / max(width, 1))))
+        span = (top - self._cell_lo) / self._cell_n
+        self._cell_w = np.where(span > 0, span, 1.0)
+        first = self._cell_of(self._sub_lo)
+        last = self._cell_of(self._sub_hi)
+        strides = self._cell_n ** np.arange(width)
+        cells: list[list[int]] = [[] for _ in range(self._cell_n ** width)]
+        for row, (a, b) in enumerate(zip(first.tolist(), last.tolist(), strict=True)):
+            for cell in itertools.product(*(range(i, j + 1) for i, j in zip(a, b, strict=True))):
+                cells[int(np.dot(cell, strides))].append(row)
+        self._cell_strides = strides
+        self._cell_rows = [np.asarray(c, dtype=int) for c in cells]
+
+    def _cell_of(self, values: np.ndarray) -> np.ndarray:
+        return np.clip(np.floor((values - self._cell_lo) / self._cell_w),
+                       0, self._cell_n - 1).astype(int)
+
+    def _reach_doc(self, box: dict[str, Any]) -> dict[str, Any] | None:
         path = self.folder / box["reach_file"]
-        if not path.is_file():
+        return json.loads(path.read_text()) if path.is_file() else None
+
+    def _reach_samples(self, box: dict[str, Any]) -> np.ndarray:
+        reach_doc = self._reach_doc(box)
+        if reach_doc is None:
             return np.zeros((0, len(self.names)))
-        samples = json.loads(path.read_text())["replannable"]["samples"]
+        samples = reach_doc["replannable"]["samples"]
         return np.asarray(samples, dtype=float).reshape(-1, len(self.names))
 
     @classmethod
@@ -652,24 +718,44 @@ class Atlas:
 
     def order(self, targets: Mapping[str, float]) -> list[int]:
         """Boxes to try for ``targets``, nearest first (see the class docstring)."""
-        full = self.full_targets(targets)
+        return [k for k, _ in self._candidates(self.full_targets(targets))]
+
+    def _candidates(self, full: Mapping[str, float]) -> list[tuple[int, int | None]]:
+        """``(box, sub-box)`` to try for the completed targets ``full``, nearest first; the
+        sub-box (its row in the box's reach file) is the one holding the targets whose
+        enclosure's centre is nearest to them, None when the box has no reach file or the
+        other targets are not the task's (the enclosures are of the task's other targets)."""
         point = np.array([full[n] for n in self.names])
-        # The hulls are of the ranges' targets with the others at the task's values.
-        others_default = all(full[n] == v for n, v in self.default_targets.items()
-                             if n not in self.names)
-        order: list[int] = []
-        if self._tree is not None:
-            k = min(len(self._owner), 64)
-            _, hits = self._tree.query(_normalise(point[None], self.ranges)[0], k=k)
-            for h in np.atleast_1d(hits):
-                b = int(self._owner[h])
-                if b not in order:
-                    order.append(b)
-        order += [b for b in range(len(self.boxes)) if b not in order]
-        if not others_default:
-            return order
-        return [b for b in order
-                if np.all(point >= self.hulls[b][0]) and np.all(point <= self.hulls[b][1])]
+        unit = _normalise(point, self.ranges)
+        if not self.boxes:
+            return []
+        if any(full[n] != v for n, v in self._other_defaults):
+            boxes = [(k, None) for k in range(len(self.boxes))]
+        else:
+            near = self._cell_rows[int(self._cell_of(point) @ self._cell_strides)]
+            inside = near[np.all((self._sub_lo[near] <= point) & (point <= self._sub_hi[near]),
+                                 axis=1)]
+            boxes = []
+            owner = self._sub_owner[inside]
+            d = np.sum((self._sub_mid[inside] - unit) ** 2, axis=1)
+            if inside.size and owner[0] == owner[-1] and np.all(owner == owner[0]):
+                # One box (the common case): its row nearest the target, without sorting.
+                k = int(owner[0])
+                boxes = [(k, int(inside[np.argmin(d)]) - self._sub_rows[k])]
+            elif inside.size:
+                # Rows sorted by box, then by distance to their enclosure's centre: the first
+                # row of each box is its sub-box to start from.
+                rows = inside[np.lexsort((d, owner))]
+                owners, first = np.unique(self._sub_owner[rows], return_index=True)
+                boxes = [(int(k), int(rows[i]) - self._sub_rows[k])
+                         for k, i in zip(owners.tolist(), first.tolist(), strict=True)]
+            boxes += [(k, None) for k in self._no_reach
+                      if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])]
+        if len(boxes) < 2:
+            return boxes
+        dist = np.minimum.reduceat(np.sum((self._all_points - unit) ** 2, axis=1),
+                                   self._point_starts)
+        return sorted(boxes, key=lambda b: (dist[b[0]], b[0]))
 
     def nearest_covered(self, targets: Mapping[str, float]) -> dict[str, float] | None:
         """The covered grid target nearest to ``targets`` (range units normalised)."""
@@ -683,22 +769,35 @@ class Atlas:
 
     def solve(self, targets: Mapping[str, float]) -> AtlasSolution:
         """Re-plan to ``targets`` from the first box (nearest first) that reaches them;
-        :class:`AtlasUnreachable` (exit 3) naming the nearest covered target otherwise."""
+        :class:`AtlasUnreachable` (exit 3) naming the nearest covered target otherwise.
+
+        Each box is tried from the centre of its sub-box that holds the targets (nearer to
+        them than X*: fewer SQP iterations, and targets X* does not reach), then, if that
+        fails, from X* (what the build's coverage was measured from)."""
         full = self.full_targets(targets)
         tried = 0
-        for k in self.order(full):
+        for k, sub in self._candidates(full):
             tried += 1
-            sol = self.replanner(k).solve(full)
+            replanner = self.replanner(k)
+            sol = None
+            if sub is not None:
+                centres = self._sub_centres[k]
+                assert centres is not None  # a sub-box row only comes from a reach file
+                x0 = replanner.x_star.copy()
+                x0[replanner.index] = centres[sub]
+                sol = replanner.solve(full, x0)
+            if sol is None or not sol.ok:
+                sol = replanner.solve(full)
             if sol.ok:
                 return AtlasSolution(self.boxes[k]["key"], self.folder /
-                                     self.boxes[k]["box_file"], self.replanner(k), sol, tried)
+                                     self.boxes[k]["box_file"], replanner, sol, tried)
         asked = ", ".join(f"{n} = {full[n]:.4g}" for n in self.names)
         near = self.nearest_covered(full)
         tail = ("; nearest covered: " + ", ".join(f"{n} = {v:.4g}" for n, v in near.items())
                 if near else "; the atlas covers no target")
         raise AtlasUnreachable(f"{self.folder}: {asked} is not reachable: no box of the "
                                f"atlas re-plans it ({tried} of {len(self.boxes)} tried, the "
-                               f"others' outer hulls exclude it){tail} (SI units)", near)
+                               f"others' outer enclosures exclude it){tail} (SI units)", near)
 
 
 # ------------------------------------------------------------------------ show

@@ -359,6 +359,17 @@ class Replanner:
         self._n_g = int(g.numel())
         self._zeros_g = np.zeros(self._n_g)
         self._zeros_u = np.zeros(m)
+        # The fast path calls the solver positionally with the constant arguments already
+        # DMs: the keyword call converts every numpy argument and returns a dict of all six
+        # outputs, ~0.3 ms of a ~1 ms re-plan (the atlas's latency target is 1 ms).
+        constant = {"lbx": self.u_lower, "ubx": self.u_upper, "lbg": self._zeros_g,
+                    "ubg": self._zeros_g, "lam_x0": self._zeros_u, "lam_g0": self._zeros_g}
+        self._solver_args = [None if name in ("x0", "p") else ca.DM(constant[name])
+                             for name in self._solver.name_in()]
+        self._solver_x0 = self._solver.index_in("x0")
+        self._solver_p = self._solver.index_in("p")
+        self._solver_x = self._solver.index_out("x")
+        self._n_static = int(self._h_static.numel_out(0))
 
     def _over_constrained(self, m: int) -> None:
         """More equality components move with the box than it has parameters: generically
@@ -448,17 +459,19 @@ class Replanner:
         with self._lock:
             # A component free of the box's parameters: if the new targets break it, no X
             # of the box reaches them and there is nothing to solve.
-            static = np.abs(np.asarray(self._h_static(t)))
-            worst_static = float(static.max()) if static.size else 0.0
+            worst_static = 0.0
+            if self._n_static:  # a box keeping only moving equalities has none to check
+                worst_static = float(np.max(np.abs(np.asarray(self._h_static(t)))))
             if worst_static > RESIDUAL_TOL:
                 return self._result(t, self.x_star.copy(), "failed",
                                     "an equality the box cannot change is violated", 0,
                                     time.perf_counter() - start)
-            u0 = self._zeros_u if x0 is None else self.to_u(x0)
-            sol = self._solver(x0=u0, p=t, lbx=self.u_lower, ubx=self.u_upper,
-                               lbg=self._zeros_g, ubg=self._zeros_g)
+            args = list(self._solver_args)
+            args[self._solver_x0] = ca.DM(self._zeros_u if x0 is None else self.to_u(x0))
+            args[self._solver_p] = ca.DM(t)
+            sol = self._solver.call(args)
             stats = self._solver.stats()
-            u = np.asarray(sol["x"]).ravel()
+            u = sol[self._solver_x].full().ravel()
             x, inside = self._finish(u)
             # Re-checked here, not taken from the solver: at the X actually returned (after
             # clipping) and over every component, dropped ones included.

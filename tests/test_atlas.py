@@ -23,6 +23,7 @@ import pytest
 
 from motionspec.atlas import (
     Atlas,
+    AtlasUnreachable,
     TargetRange,
     _State,
     grid_targets,
@@ -91,6 +92,32 @@ def test_covered_targets_replan_in_process(built: tuple[Path, dict, str]) -> Non
         assert found.replanner.recheck is not None  # trusted through the replay only
     # Replanners are built once per box and kept.
     assert len(atlas._replanners) <= len(doc["boxes"])
+
+
+def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
+        built: tuple[Path, dict, str]) -> None:
+    """``Atlas.solve``'s cell index over the reach files' sub-box enclosures finds the very
+    boxes a test of every sub-box finds, with a sub-box that holds the target; a target
+    outside every enclosure costs no solve."""
+    folder, _, _ = built
+    atlas = Atlas.from_dir(folder)
+    lo, hi = atlas._sub_lo, atlas._sub_hi
+    rng = np.random.default_rng(0)
+    span = hi.max(axis=0) - lo.min(axis=0)
+    points = np.vstack([lo, hi, 0.5 * (lo + hi),  # enclosures' corners are inside them
+                        rng.uniform(lo.min(axis=0) - span, hi.max(axis=0) + span,
+                                    size=(200, len(atlas.names)))])
+    for point in points:
+        full = atlas.full_targets(dict(zip(atlas.names, point.tolist(), strict=True)))
+        every = np.all((lo <= point) & (point <= hi), axis=1)
+        found = atlas._candidates(full)
+        assert {k for k, _ in found} == set(atlas._sub_owner[every].tolist())
+        for k, sub in found:
+            row = atlas._sub_rows[k] + sub
+            assert every[row] and atlas._sub_owner[row] == k
+    outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
+    with pytest.raises(AtlasUnreachable, match=r"\(0 of \d+ tried"):
+        atlas.solve(outside)
 
 
 def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
