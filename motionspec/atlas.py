@@ -565,9 +565,12 @@ class Atlas:
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
     and kept. When the other targets are the task's, a box is tried only if some sub-box of
-    its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets (a
-    box without a reach file: its outer hull); the boxes tried are ordered nearest first, by
-    distance from the targets to the box's covered grid targets and re-plannable samples.
+    its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets,
+    found through a grid of cells over the enclosures; the boxes come nearest first, by the
+    distance from the targets to the centre of such an enclosure, and each is solved from
+    the centre of that sub-box. Boxes without a reach file (their outer hull holding the
+    targets), or every box when other targets change, come after, or alone, by distance to
+    their covered grid targets and re-plannable samples, solved from X*.
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -633,6 +636,9 @@ class Atlas:
         self._sub_owner = np.concatenate(sub_owner) if sub_owner else np.zeros(0, dtype=int)
         self._sub_mid = _normalise(0.5 * (self._sub_lo + self._sub_hi), self.ranges)
         self._no_reach = [k for k, c in enumerate(self._sub_centres) if c is None]
+        self._norm_lo = np.array([r.lower for r in self.ranges])
+        self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
+                                    for r in self.ranges])
         self._index_cells()
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
@@ -655,12 +661,28 @@ class Atlas:
         for row, (a, b) in enumerate(zip(first.tolist(), last.tolist(), strict=True)):
             for cell in itertools.product(*(range(i, j + 1) for i, j in zip(a, b, strict=True))):
                 cells[int(np.dot(cell, strides))].append(row)
-        self._cell_strides = strides
-        self._cell_rows = [np.asarray(c, dtype=int) for c in cells]
+        self._cell_strides = strides.tolist()
+        # Per cell, its rows' enclosures, enclosure centres (normalised), boxes and sub-box
+        # rows in their reach files, contiguous: a query indexes nothing but its cell.
+        local = np.arange(len(self._sub_owner)) - np.asarray(self._sub_rows, dtype=int)[
+            self._sub_owner] if len(self._sub_owner) else np.zeros(0, dtype=int)
+        self._cells = [(self._sub_lo[c], self._sub_hi[c], self._sub_mid[c],
+                        self._sub_owner[c].tolist(), local[c].tolist())
+                       for c in (np.asarray(rows, dtype=int) for rows in cells)]
 
     def _cell_of(self, values: np.ndarray) -> np.ndarray:
         return np.clip(np.floor((values - self._cell_lo) / self._cell_w),
                        0, self._cell_n - 1).astype(int)
+
+    def _cell_rows(self, point: Sequence[float]) -> tuple[Any, ...]:
+        """The cell holding ``point``: the same float operations as :meth:`_cell_of`, in
+        Python floats (a few numpy calls cost more than the whole test of the cell)."""
+        top = self._cell_n - 1
+        cell = 0
+        for v, lo, w, stride in zip(point, self._cell_lo.tolist(), self._cell_w.tolist(),
+                                    self._cell_strides, strict=True):
+            cell += min(max(math.floor((v - lo) / w), 0), top) * stride
+        return self._cells[cell]
 
     def _reach_doc(self, box: dict[str, Any]) -> dict[str, Any] | None:
         path = self.folder / box["reach_file"]
@@ -709,12 +731,18 @@ class Atlas:
             return self._replanners[k]
 
     def full_targets(self, targets: Mapping[str, float]) -> dict[str, float]:
-        """``targets`` completed with the task's own values; unknown names are errors."""
+        """``targets`` completed with the task's own values; unknown names and values that
+        are not finite are errors (:class:`SpecError`)."""
         for name in targets:
             if name not in self.default_targets:
                 raise SpecError("--set", f"unknown target {name!r}",
                                 f"valid targets: {', '.join(sorted(self.default_targets))}")
-        return self.default_targets | {k: float(v) for k, v in targets.items()}
+        full = self.default_targets | {k: float(v) for k, v in targets.items()}
+        for name, value in full.items():
+            if not math.isfinite(value):  # the boxes' index would not know where it is
+                raise SpecError("--set", f"{name}: {value!r} is not a finite number",
+                                "give a finite value")
+        return full
 
     def order(self, targets: Mapping[str, float]) -> list[int]:
         """Boxes to try for ``targets``, nearest first (see the class docstring)."""
@@ -725,37 +753,40 @@ class Atlas:
         sub-box (its row in the box's reach file) is the one holding the targets whose
         enclosure's centre is nearest to them, None when the box has no reach file or the
         other targets are not the task's (the enclosures are of the task's other targets)."""
-        point = np.array([full[n] for n in self.names])
-        unit = _normalise(point, self.ranges)
+        values = [full[n] for n in self.names]
+        point = np.array(values)
+        unit = (point - self._norm_lo) / self._norm_span
         if not self.boxes:
             return []
         if any(full[n] != v for n, v in self._other_defaults):
-            boxes = [(k, None) for k in range(len(self.boxes))]
-        else:
-            near = self._cell_rows[int(self._cell_of(point) @ self._cell_strides)]
-            inside = near[np.all((self._sub_lo[near] <= point) & (point <= self._sub_hi[near]),
-                                 axis=1)]
-            boxes = []
-            owner = self._sub_owner[inside]
-            d = np.sum((self._sub_mid[inside] - unit) ** 2, axis=1)
-            if inside.size and owner[0] == owner[-1] and np.all(owner == owner[0]):
-                # One box (the common case): its row nearest the target, without sorting.
-                k = int(owner[0])
-                boxes = [(k, int(inside[np.argmin(d)]) - self._sub_rows[k])]
-            elif inside.size:
-                # Rows sorted by box, then by distance to their enclosure's centre: the first
-                # row of each box is its sub-box to start from.
-                rows = inside[np.lexsort((d, owner))]
-                owners, first = np.unique(self._sub_owner[rows], return_index=True)
-                boxes = [(int(k), int(rows[i]) - self._sub_rows[k])
-                         for k, i in zip(owners.tolist(), first.tolist(), strict=True)]
-            boxes += [(k, None) for k in self._no_reach
-                      if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])]
-        if len(boxes) < 2:
-            return boxes
-        dist = np.minimum.reduceat(np.sum((self._all_points - unit) ** 2, axis=1),
-                                   self._point_starts)
-        return sorted(boxes, key=lambda b: (dist[b[0]], b[0]))
+            return self._nearest_first(list(range(len(self.boxes))), unit)
+        lo, hi, mid, owner, local = self._cell_rows(values)
+        inside = np.flatnonzero(np.all((lo <= point) & (point <= hi), axis=1)).tolist()
+        boxes: list[tuple[int, int | None]] = []
+        if len(inside) == 1:
+            boxes = [(owner[inside[0]], local[inside[0]])]
+        elif inside:
+            # Rows by distance from their enclosure's centre to the targets (normalised):
+            # each box's first row is its sub-box to start from, and the boxes come in the
+            # order of their first rows (in the benchmark, 100 % re-planned by the first).
+            d = np.sum((mid[inside] - unit) ** 2, axis=1)
+            first: dict[int, int] = {}
+            for i in np.argsort(d, kind="stable").tolist():
+                first.setdefault(owner[inside[i]], local[inside[i]])
+            boxes = list(first.items())
+        no_reach = [k for k in self._no_reach
+                    if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])]
+        return boxes + self._nearest_first(no_reach, unit)
+
+    def _nearest_first(self, boxes: list[int],
+                       unit: np.ndarray) -> list[tuple[int, int | None]]:
+        """``boxes`` (tried from X*) by distance from the normalised targets ``unit`` to
+        their covered grid targets and re-plannable samples."""
+        if len(boxes) > 1:
+            dist = np.minimum.reduceat(np.sum((self._all_points - unit) ** 2, axis=1),
+                                       self._point_starts)
+            boxes = sorted(boxes, key=lambda k: (dist[k], k))
+        return [(k, None) for k in boxes]
 
     def nearest_covered(self, targets: Mapping[str, float]) -> dict[str, float] | None:
         """The covered grid target nearest to ``targets`` (range units normalised)."""

@@ -30,6 +30,7 @@ from motionspec.atlas import (
     next_seeds,
     seed_key,
 )
+from motionspec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
 KICK = ROOT / "tasks" / "hoap3_kick.yaml"
@@ -118,6 +119,8 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
     outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
     with pytest.raises(AtlasUnreachable, match=r"\(0 of \d+ tried"):
         atlas.solve(outside)
+    with pytest.raises(SpecError, match="not a finite number"):
+        atlas.solve({atlas.names[0]: float("nan")})
 
 
 def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
