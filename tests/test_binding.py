@@ -140,8 +140,10 @@ def test_limits_that_cannot_be_met_exit_1_with_no_result(tmp_path) -> None:
     weak = "{" + ", ".join(f"{j}: 0.1 N m" for j in (
         "R_LR_R_LAA_joint", "R_LAA_R_LFE_joint", "R_LFE_R_KN_joint", "R_KN_R_AFE_joint",
         "R_AFE_R_AAA_joint")) + "}"
+    # IPOPT's iterations are capped: every restriction it retries with fails the same way,
+    # and the message is read from its last iterate, however many iterations it took.
     task = _copy("kick", tmp_path, "R_LAA_R_LFE_joint: 1.6 N m, R_LFE_R_KN_joint: 2.0 N m, "
-                 "R_KN_R_AFE_joint: 2.0 N m}", weak[1:])
+                 "R_KN_R_AFE_joint: 2.0 N m}", weak[1:], "max_iter: 500", "max_iter: 60")
     out = tmp_path / "plan.json"
     run = CliRunner().invoke(app, ["plan", str(task), "-o", str(out), "-q"])
     assert run.exit_code == 1
