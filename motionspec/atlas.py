@@ -566,11 +566,10 @@ class Atlas:
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
     and kept. When the other targets are the task's, a box is tried only if some sub-box of
     its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets,
-    found through a grid of cells over the enclosures; the boxes come nearest first, by the
-    distance from the targets to the centre of such an enclosure, and each is solved from
-    the centre of that sub-box. Boxes without a reach file (their outer hull holding the
-    targets), or every box when other targets change, come after, or alone, by distance to
-    their covered grid targets and re-plannable samples, solved from X*.
+    found through a grid of cells over the enclosures (a box without a reach file: if its
+    outer hull holds the targets); when other targets change, every box is tried. The boxes
+    come nearest first: by distance from the targets to the box's covered grid targets and
+    re-plannable samples (:meth:`solve` says from where each is solved).
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -759,34 +758,32 @@ class Atlas:
         if not self.boxes:
             return []
         if any(full[n] != v for n, v in self._other_defaults):
-            return self._nearest_first(list(range(len(self.boxes))), unit)
+            return [(k, None) for k in self._nearest_first(list(range(len(self.boxes))), unit)]
         lo, hi, mid, owner, local = self._cell_rows(values)
         inside = np.flatnonzero(np.all((lo <= point) & (point <= hi), axis=1)).tolist()
-        boxes: list[tuple[int, int | None]] = []
+        first: dict[int, int | None] = {}
         if len(inside) == 1:
-            boxes = [(owner[inside[0]], local[inside[0]])]
+            first[owner[inside[0]]] = local[inside[0]]
         elif inside:
-            # Rows by distance from their enclosure's centre to the targets (normalised):
-            # each box's first row is its sub-box to start from, and the boxes come in the
-            # order of their first rows (in the benchmark, 100 % re-planned by the first).
+            # Each box's row whose enclosure's centre is nearest the targets (normalised) is
+            # its sub-box to start from.
             d = np.sum((mid[inside] - unit) ** 2, axis=1)
-            first: dict[int, int] = {}
             for i in np.argsort(d, kind="stable").tolist():
                 first.setdefault(owner[inside[i]], local[inside[i]])
-            boxes = list(first.items())
-        no_reach = [k for k in self._no_reach
-                    if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])]
-        return boxes + self._nearest_first(no_reach, unit)
+        for k in self._no_reach:
+            if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1]):
+                first[k] = None
+        return [(k, first[k]) for k in self._nearest_first(list(first), unit)]
 
-    def _nearest_first(self, boxes: list[int],
-                       unit: np.ndarray) -> list[tuple[int, int | None]]:
-        """``boxes`` (tried from X*) by distance from the normalised targets ``unit`` to
-        their covered grid targets and re-plannable samples."""
+    def _nearest_first(self, boxes: list[int], unit: np.ndarray) -> list[int]:
+        """``boxes`` by distance from the normalised targets ``unit`` to their covered grid
+        targets and re-plannable samples: a covered grid target's own box comes first (with
+        the kick speed held, the boxes' enclosures overlap where only one re-plans)."""
         if len(boxes) > 1:
             dist = np.minimum.reduceat(np.sum((self._all_points - unit) ** 2, axis=1),
                                        self._point_starts)
             boxes = sorted(boxes, key=lambda k: (dist[k], k))
-        return [(k, None) for k in boxes]
+        return boxes
 
     def nearest_covered(self, targets: Mapping[str, float]) -> dict[str, float] | None:
         """The covered grid target nearest to ``targets`` (range units normalised)."""
@@ -802,22 +799,25 @@ class Atlas:
         """Re-plan to ``targets`` from the first box (nearest first) that reaches them;
         :class:`AtlasUnreachable` (exit 3) naming the nearest covered target otherwise.
 
-        Each box is tried from the centre of its sub-box that holds the targets (nearer to
-        them than X*: fewer SQP iterations, and targets X* does not reach), then, if that
-        fails, from X* (what the build's coverage was measured from)."""
+        The first box tried is solved from the centre of its sub-box that holds the
+        targets (nearer to them than X*: it reaches targets X* does not), then, if that
+        fails, from X* (what the build's coverage was measured from: a covered grid
+        target's box comes first); the others from X* only (a failing SQP from X* gives up
+        sooner: with every equality kept, this took the p99 over all targets from 64 to
+        40 ms)."""
         full = self.full_targets(targets)
         tried = 0
         for k, sub in self._candidates(full):
             tried += 1
             replanner = self.replanner(k)
             sol = None
-            if sub is not None:
+            if sub is not None and tried == 1:
                 centres = self._sub_centres[k]
                 assert centres is not None  # a sub-box row only comes from a reach file
                 x0 = replanner.x_star.copy()
                 x0[replanner.index] = centres[sub]
                 sol = replanner.solve(full, x0)
-            if sol is None or not sol.ok:
+            if sol is None or (not sol.ok and tried == 1):
                 sol = replanner.solve(full)
             if sol.ok:
                 return AtlasSolution(self.boxes[k]["key"], self.folder /
