@@ -143,15 +143,27 @@ def test_defaults_when_sections_are_omitted(workspace: Path) -> None:
 
 
 def test_plugin_defaults_and_term_joint_groups(workspace: Path) -> None:
+    class Weighted:  # a cost whose schema has a default (the built-ins declare none)
+        kind = "cost"
+        params_schema: ClassVar[dict[str, Any]] = {
+            "type": "object", "additionalProperties": False,
+            "properties": {"weight": {"type": "number", "default": 1.0},
+                           "joints": {"type": "array", "items": {"type": "string"}}}}
+
+    constraints, costs = FAKES.registries()
+    costs.register("weighted", Weighted)
     text = MINIMAL + (
-        "cost:\n  - {type: torque_squared, joints: [left_leg, WAIST_CHEST_joint]}\n"
+        "cost:\n  - {type: weighted, joints: [left_leg, WAIST_CHEST_joint]}\n"
+        "  - {type: torque_squared, joints: [right_leg]}\n"
         "inequalities:\n  - {type: joint_position, limits: {R_KNEE_joint: [0 deg, 90 deg]}}\n"
         "  - {type: zmp, x: [-2 cm, 3 cm]}\n"
     )
-    task = load(write_task(workspace, text))
+    task = load(write_task(workspace, text), constraint_registry=constraints,
+                cost_registry=costs)
     assert task.costs[0].params == {
         "joints": ["L_HIP_joint", "L_KNEE_joint", "WAIST_CHEST_joint"], "weight": 1.0,
     }
+    assert task.costs[1].params == {"joints": ["R_HIP_joint", "R_KNEE_joint"]}
     knee = task.inequalities[0].params["limits"]["R_KNEE_joint"]
     assert knee == [0.0, pytest.approx(math.pi / 2)]
     assert task.inequalities[1].params == {"x": [pytest.approx(-0.02), pytest.approx(0.03)]}
@@ -216,7 +228,7 @@ def test_registries_are_passed_in_not_global(workspace: Path) -> None:
     with pytest.raises(SpecError, match=r"unknown inequality type 'zmp'; valid .* types: none"):
         load_task(path, constraint_registry=empty, cost_registry=costs)
     # the default registries are fresh objects: registering into one does not leak
-    registry.constraints().register("leak_probe", FAKES.Zmp)
+    registry.constraints().register("leak_probe", constraints.get("zmp"))
     assert "leak_probe" not in registry.constraints()
 
 
