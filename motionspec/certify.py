@@ -355,13 +355,8 @@ def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray
     worst = np.argmax(ex, axis=1)
     width = (bhi - blo)[:, moving]
     col = np.empty(len(ivs), dtype=int)
-    owner = np.array([span_of(problem, a, b) for a, b in ivs], dtype=int)
-    for j in np.unique(owner):
-        rows = np.flatnonzero(owner == j)
-        mid = 0.5 * (ivs[rows, 0] + ivs[rows, 1])
-        u, _ = local_time(problem, j, mid, mid)
-        u = np.clip(u, 0.0, 1.0)[:, None]
-        xm = 0.5 * (blo[rows] + bhi[rows])
+    for j, rows, u, xm in _centres(problem, ivs, blo, bhi):
+        u = u[:, None]
         jac_lo, jac_hi = (a[0] for a in backend.bound(j, len(rows)).jac_x([u, xm], [u, xm],
                                                                           moving))
         jac = 0.5 * (jac_lo + jac_hi).reshape(len(rows), len(moving), -1)  # (piece, col, row)
@@ -375,15 +370,21 @@ def _violated_at_centre(problem, backend, ivs, blo, bhi, ex) -> np.ndarray:
     """Per piece: whether the motion at the centre of its box breaks, at the middle of its
     time interval, a row the piece has not proven (float evaluation)."""
     hit = np.zeros(len(ivs), dtype=bool)
+    for j, rows, u, xm in _centres(problem, ivs, blo, bhi):
+        vals = np.asarray(backend.bound(j).point(u[None, :], xm.T)).T
+        hit[rows] = ((vals > 0) & (ex[rows] > 0)).any(axis=1)
+    return hit
+
+
+def _centres(problem, ivs, blo, bhi):
+    """Per knot span holding pieces: (span, the pieces' rows, the local time of their
+    intervals' middles, their boxes' centres)."""
     owner = np.array([span_of(problem, a, b) for a, b in ivs], dtype=int)
     for j in np.unique(owner):
         rows = np.flatnonzero(owner == j)
         mid = 0.5 * (ivs[rows, 0] + ivs[rows, 1])
         u, _ = local_time(problem, j, mid, mid)
-        xm = 0.5 * (blo[rows] + bhi[rows])
-        vals = np.asarray(backend.bound(j).point(np.clip(u, 0.0, 1.0)[None, :], xm.T)).T
-        hit[rows] = ((vals > 0) & (ex[rows] > 0)).any(axis=1)
-    return hit
+        yield j, rows, np.clip(u, 0.0, 1.0), 0.5 * (blo[rows] + bhi[rows])
 
 
 def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):
