@@ -60,9 +60,7 @@ class SpanFunctions:
     """
 
     problem: Problem
-    _jac_cache: dict = field(default_factory=dict, repr=False)
-    _jac_du_cache: dict = field(default_factory=dict, repr=False)
-    _hess_cache: dict = field(default_factory=dict, repr=False)
+    _subset_cache: dict = field(default_factory=dict, repr=False)  # (name, moving) -> tape
 
     @cached_property
     def _symbols(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
@@ -77,6 +75,13 @@ class SpanFunctions:
         u, x, poly, values = self._symbols
         return IntervalFunction(
             ca.Function(name, [u, x, poly], [ca.cse(expr_of(u, x, values))]))
+
+    def _subset(self, name: str, moving: tuple[int, ...], expr_of) -> IntervalFunction:
+        """:meth:`_interval` of a function of the entries ``moving``, built once per tuple."""
+        key = (name, moving)
+        if key not in self._subset_cache:
+            self._subset_cache[key] = self._interval(name, expr_of)
+        return self._subset_cache[key]
 
     @cached_property
     def value(self) -> IntervalFunction:
@@ -98,19 +103,15 @@ class SpanFunctions:
 
     def jac_subset(self, moving: tuple[int, ...]) -> IntervalFunction:
         """``dv/dX[moving]``: the mean-value form needs only the parameters that move."""
-        if moving not in self._jac_cache:
-            self._jac_cache[moving] = self._interval(
-                "jac_sub", lambda u, x, v: ca.jacobian(v, x[list(moving)]))
-        return self._jac_cache[moving]
+        return self._subset("jac_sub", moving,
+                            lambda u, x, v: ca.jacobian(v, x[list(moving)]))
 
     def jac_subset_du(self, moving: tuple[int, ...]) -> IntervalFunction:
         """``d/du dv/dX[moving]`` (forward mode, as ``d1``): the mean value in time of the
         slope the second-order form in X takes at the box's centre."""
-        if moving not in self._jac_du_cache:
-            self._jac_du_cache[moving] = self._interval(
-                "jac_sub_du",
-                lambda u, x, v: ca.jtimes(ca.jacobian(v, x[list(moving)]), u, ca.SX(1)))
-        return self._jac_du_cache[moving]
+        return self._subset(
+            "jac_sub_du", moving,
+            lambda u, x, v: ca.jtimes(ca.jacobian(v, x[list(moving)]), u, ca.SX(1)))
 
     def hess_subset(self, moving: tuple[int, ...]) -> IntervalFunction:
         """``d2v/(dX_i dX_j)`` for ``i <= j`` in ``moving``: one column per pair, in the order
@@ -119,14 +120,12 @@ class SpanFunctions:
         About 3x the instructions of ``jac_subset`` for six entries on the kick, so it is
         built only for the second-order form in X, once per moving tuple.
         """
-        if moving not in self._hess_cache:
-            def upper(u, x, v):
-                xs = x[list(moving)]
-                grad = ca.jacobian(v, xs)
-                return ca.horzcat(*[ca.jacobian(grad[:, i], xs[i:])
-                                    for i in range(len(moving))])
-            self._hess_cache[moving] = self._interval("hess_sub", upper)
-        return self._hess_cache[moving]
+        def upper(u, x, v):
+            xs = x[list(moving)]
+            grad = ca.jacobian(v, xs)
+            return ca.horzcat(*[ca.jacobian(grad[:, i], xs[i:]) for i in range(len(moving))])
+
+        return self._subset("hess_sub", moving, upper)
 
     @cached_property
     def point(self) -> ca.Function:
