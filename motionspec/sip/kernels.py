@@ -111,6 +111,11 @@ def _key(value: ca.Function) -> str:
     return h.hexdigest()[:24]
 
 
+def _library(folder: Path, value: ca.Function) -> Path:
+    """Where the library of ``value`` (as :func:`_named` gives it) is cached in ``folder``."""
+    return folder / f"kernels_{_key(value)}.so"
+
+
 def _named(value: ca.Function) -> ca.Function:
     """``value`` under the library's first name: the key and the C are made from this."""
     return ca.Function(NAMES[0], [value.sx_in(0)], value.call([value.sx_in(0)]),
@@ -124,7 +129,7 @@ def cached_value(value: ca.Function) -> ca.Function | None:
     C as the NLP, about 5x faster than CasADi's interpreter and with the same values.
     """
     value = _named(value)
-    library = cache_dir() / f"kernels_{_key(value)}.so"
+    library = _library(cache_dir(), value)
     if not _intact(library):
         return None
     try:
@@ -361,7 +366,7 @@ def build_kernels(value: ca.Function, mode: str = "auto", background: bool = Fal
         return _interpreted(value, start)
 
     folder = cache_dir()
-    library = folder / f"kernels_{_key(value)}.so"
+    library = _library(folder, value)
     if _intact(library):
         try:
             return Kernels(value, *_load(library)[1:], True, True, time.perf_counter() - start)
