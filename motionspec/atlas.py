@@ -123,6 +123,16 @@ def default_points(ranges: Sequence[TargetRange]) -> list[int]:
     return [n if r.upper > r.lower else 1 for r in ranges]
 
 
+def _squared_distance(columns: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """``np.sum((points - point) ** 2, axis=1)`` for points stored by column (``columns``
+    is ``points.T``), with the same float operations in the same order (numpy sums a row of
+    fewer than 8 terms left to right), several times faster for a few columns."""
+    total = np.zeros(columns.shape[1])
+    for column, v in zip(columns, point, strict=True):
+        total += (column - v) ** 2
+    return total
+
+
 def _normalise(values: np.ndarray, ranges: Sequence[TargetRange]) -> np.ndarray:
     lo = np.array([r.lower for r in ranges])
     span = np.array([r.upper - r.lower for r in ranges])
@@ -628,6 +638,7 @@ class Atlas:
                   for pts in points]
         self._all_points = (np.vstack(blocks) if blocks
                             else np.zeros((0, len(self.names))))
+        self._all_points_t = self._all_points.T.copy()  # by column: see _squared_distance
         self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
         width = len(self.names)
         self._sub_lo = np.vstack(sub_lo) if sub_lo else np.zeros((0, width))
@@ -665,8 +676,10 @@ class Atlas:
         # rows in their reach files, contiguous: a query indexes nothing but its cell.
         local = np.arange(len(self._sub_owner)) - np.asarray(self._sub_rows, dtype=int)[
             self._sub_owner] if len(self._sub_owner) else np.zeros(0, dtype=int)
-        self._cells = [(self._sub_lo[c], self._sub_hi[c], self._sub_mid[c],
-                        self._sub_owner[c].tolist(), local[c].tolist())
+        # Stored by column (one contiguous array per target name): the tests below combine
+        # whole columns, as numpy reduces a (rows, 2) array along its short axis slowly.
+        self._cells = [(self._sub_lo[c].T.copy(), self._sub_hi[c].T.copy(),
+                        self._sub_mid[c].T.copy(), self._sub_owner[c], local[c])
                        for c in (np.asarray(rows, dtype=int) for rows in cells)]
 
     def _cell_of(self, values: np.ndarray) -> np.ndarray:
@@ -760,16 +773,22 @@ class Atlas:
         if any(full[n] != v for n, v in self._other_defaults):
             return [(k, None) for k in self._nearest_first(list(range(len(self.boxes))), unit)]
         lo, hi, mid, owner, local = self._cell_rows(values)
-        inside = np.flatnonzero(np.all((lo <= point) & (point <= hi), axis=1)).tolist()
+        holds = np.ones(len(owner), dtype=bool)
+        for v, lo_v, hi_v in zip(values, lo, hi, strict=True):
+            holds &= (lo_v <= v) & (v <= hi_v)
+        inside = np.flatnonzero(holds)
         first: dict[int, int | None] = {}
-        if len(inside) == 1:
-            first[owner[inside[0]]] = local[inside[0]]
-        elif inside:
-            # Each box's row whose enclosure's centre is nearest the targets (normalised) is
-            # its sub-box to start from.
-            d = np.sum((mid[inside] - unit) ** 2, axis=1)
-            for i in np.argsort(d, kind="stable").tolist():
-                first.setdefault(owner[inside[i]], local[inside[i]])
+        if inside.size:
+            # Each box's row whose enclosure's centre is nearest the targets (normalised;
+            # of equally near ones, the first) is its sub-box to start from. A cell lists
+            # its rows in stacking order, box by box, so each box's rows are a contiguous
+            # run: one argmin per run (a per-row loop cost ~0.3 ms of the 1 ms budget, as
+            # hundreds of rows hold a target where the boxes' enclosures overlap).
+            d = _squared_distance(mid[:, inside], unit)
+            boxes = owner[inside].tolist()
+            starts = [i for i in range(len(boxes)) if i == 0 or boxes[i] != boxes[i - 1]]
+            for a, b in zip(starts, [*starts[1:], len(boxes)], strict=True):
+                first[boxes[a]] = int(local[inside[a + int(np.argmin(d[a:b]))]])
         for k in self._no_reach:
             if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1]):
                 first[k] = None
@@ -780,7 +799,7 @@ class Atlas:
         targets and re-plannable samples: a covered grid target's own box comes first (with
         the kick speed held, the boxes' enclosures overlap where only one re-plans)."""
         if len(boxes) > 1:
-            dist = np.minimum.reduceat(np.sum((self._all_points - unit) ** 2, axis=1),
+            dist = np.minimum.reduceat(_squared_distance(self._all_points_t, unit),
                                        self._point_starts)
             boxes = sorted(boxes, key=lambda k: (dist[k], k))
         return boxes

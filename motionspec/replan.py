@@ -62,6 +62,44 @@ JACOBIAN_ZERO = 1e-14
 #: tolerances need.
 TARGET_SCALE = 1e-3
 
+
+class _Buffered:
+    """A CasADi Function called through ``Function.buffer()``: numpy arrays bound once as
+    its inputs and outputs, so that a call converts nothing.
+
+    The Python call of a small Function converts every argument to a DM and every output
+    back: ~40 us for the residual re-check and ~80 us around the SQP, against a re-plan
+    budget of 1 ms (issue 13); through the buffer the call itself costs ~1 us. The arrays
+    are reused by the next call: copy an output that must outlive it.
+    """
+
+    def __init__(self, fun: ca.Function, outputs: Sequence[str] | None = None) -> None:
+        self.fun = fun  # the buffer does not keep its Function alive
+        self.args = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
+        # Outputs not bound are not computed (sqpmethod's multipliers, f, g).
+        names = fun.name_out() if outputs is None else list(outputs)
+        self.out = [np.zeros(fun.nnz_out(name)) for name in names]
+        self._buffer, self._eval = fun.buffer()
+        for i, a in enumerate(self.args):
+            self._buffer.set_arg(i, memoryview(a))
+        for name, a in zip(names, self.out, strict=True):
+            self._buffer.set_res(fun.index_out(name), memoryview(a))
+
+    def __call__(self, *values: np.ndarray | float) -> list[np.ndarray]:
+        """Evaluate with ``values`` as the first inputs (dense, in order; the others keep
+        what their arrays hold); the outputs' arrays."""
+        if len(values) > len(self.args):
+            raise TypeError(f"{self.fun.name()} takes {len(self.args)} inputs")
+        for a, v in zip(self.args, values, strict=False):
+            a[:] = v
+        self._eval()
+        return self.out
+
+    def stats(self) -> dict[str, Any]:
+        """The solver statistics of the last call (this buffer has its own memory)."""
+        return self._buffer.stats()
+
+
 @dataclass(frozen=True)
 class BoxParameter:
     """One moving entry of X and its certified range (rad, or s for the duration)."""
@@ -347,29 +385,26 @@ class Replanner:
         # the solution (the kinematics at their own instants only). A row dropped from the
         # NLP only because its Jacobian looked numerically zero is in the second part.
         independent = np.flatnonzero(~structural).tolist()
-        self._h_static = ca.Function(
-            "h_static", [p], [ca.substitute(h[independent], u, ca.DM.zeros(m))])
-        self._h_moving = ca.Function("h_moving", [u, p],
-                                     [h[np.flatnonzero(structural).tolist()]])
+        self._h_static = _Buffered(ca.Function(
+            "h_static", [p], [ca.densify(ca.substitute(h[independent], u, ca.DM.zeros(m)))]))
+        self._h_moving = _Buffered(ca.Function(
+            "h_moving", [u, p], [ca.densify(h[np.flatnonzero(structural).tolist()])]))
         if len(self.moving_rows) > m:
             self._over_constrained(m)
         g = h[self.moving_rows.tolist()]
         nlp = {"x": u, "p": p, "f": ca.sumsqr(u), "g": g}
         self._solver = sqp_solver("replan", nlp)
-        self._n_g = int(g.numel())
-        self._zeros_g = np.zeros(self._n_g)
-        self._zeros_u = np.zeros(m)
-        # The fast path calls the solver positionally with the constant arguments already
-        # DMs: the keyword call converts every numpy argument and returns a dict of all six
-        # outputs, ~0.3 ms of a ~1 ms re-plan (the atlas's latency target is 1 ms).
-        constant = {"lbx": self.u_lower, "ubx": self.u_upper, "lbg": self._zeros_g,
-                    "ubg": self._zeros_g, "lam_x0": self._zeros_u, "lam_g0": self._zeros_g}
-        self._solver_args = [None if name in ("x0", "p") else ca.DM(constant[name])
-                             for name in self._solver.name_in()]
-        self._solver_x0 = self._solver.index_in("x0")
-        self._solver_p = self._solver.index_in("p")
-        self._solver_x = self._solver.index_out("x")
-        self._n_static = int(self._h_static.numel_out(0))
+        # Called through its buffer with the constant arguments bound once: the keyword
+        # call converts every numpy argument and returns a dict of all six outputs, ~0.3 ms
+        # of a ~1 ms re-plan (the atlas's latency target is 1 ms).
+        self._sqp = _Buffered(self._solver, ["x"])
+        n_g = int(g.numel())
+        constant = {"lbx": self.u_lower, "ubx": self.u_upper, "lbg": np.zeros(n_g),
+                    "ubg": np.zeros(n_g), "lam_x0": np.zeros(m), "lam_g0": np.zeros(n_g)}
+        for name, value in constant.items():
+            self._sqp.args[self._solver.index_in(name)][:] = value
+        # solve() passes (x0, p) positionally, as the first two inputs.
+        assert self._solver.name_in()[:2] == ["x0", "p"]
 
     def _over_constrained(self, m: int) -> None:
         """More equality components move with the box than it has parameters: generically
@@ -460,23 +495,17 @@ class Replanner:
             # A component free of the box's parameters: if the new targets break it, no X
             # of the box reaches them and there is nothing to solve.
             worst_static = 0.0
-            if self._n_static:  # a box keeping only moving equalities has none to check
-                worst_static = float(np.max(np.abs(np.asarray(self._h_static(t)))))
+            if self._h_static.out[0].size:  # a box keeping only moving equalities has none
+                worst_static = float(np.max(np.abs(self._h_static(t)[0])))
             if worst_static > RESIDUAL_TOL:
                 return self._result(t, self.x_star.copy(), "failed",
                                     "an equality the box cannot change is violated", 0,
                                     time.perf_counter() - start)
-            args = list(self._solver_args)
-            args[self._solver_x0] = ca.DM(self._zeros_u if x0 is None else self.to_u(x0))
-            args[self._solver_p] = ca.DM(t)
-            sol = self._solver.call(args)
-            stats = self._solver.stats()
-            u = sol[self._solver_x].full().ravel()
+            u0 = np.zeros(len(self.index)) if x0 is None else self.to_u(x0)
+            u = self._sqp(u0, t)[0].copy()
+            stats = self._sqp.stats()
             x, inside = self._finish(u)
-            # Re-checked here, not taken from the solver: at the X actually returned (after
-            # clipping) and over every component, dropped ones included.
-            kept = np.abs(np.asarray(self._h_moving(self.to_u(x), t)))
-            residual = max(float(kept.max()) if kept.size else 0.0, worst_static)
+            residual = self._recheck(x, t, worst_static)
             seconds = time.perf_counter() - start
         if not inside or not residual <= RESIDUAL_TOL:
             status = "failed"
@@ -484,6 +513,12 @@ class Replanner:
             status = "optimal" if stats["success"] else "feasible"
         return self._result(t, x, status, str(stats["return_status"]),
                             int(stats["iter_count"]), seconds, residual, inside)
+
+    def _recheck(self, x: np.ndarray, t: np.ndarray, worst_static: float) -> float:
+        """The worst residual of every component at the X actually returned (after
+        clipping), dropped ones included: re-checked here, not taken from a solver."""
+        kept = np.abs(self._h_moving(self.to_u(x), t)[0])
+        return max(float(kept.max()) if kept.size else 0.0, worst_static)
 
     def _result(self, t: np.ndarray, x: np.ndarray, status: str, solver_status: str,
                 iterations: int, seconds: float, residual: float | None = None,

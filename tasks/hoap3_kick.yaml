@@ -1,11 +1,18 @@
-# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009).
+# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009), kept sagittal.
+#
+# Same task as hoap3_kick.yaml but with both hip yaws limited to +-10 deg: left free, the
+# optimiser turns the kicking hip to its 90 deg yaw limit and kicks with the roll joints,
+# so the seed's six sagittal coefficients barely move the foot. Kept sagittal, the box of
+# those six reaches the seed's re-plan (ball at x = 1.5 cm, h = 3 cm) with the seed's
+# formulation, which keeps only the contact equality:
+#   motionspec replan box.json --set ball.x=1.5cm --equalities ball_contact
 #
 # The robot stands on its right foot (the fixed reference body) and kicks with the left one.
 # Positions and velocities are in the z-up right sole frame R_SOLE: x forward, y left,
 # z up, origin at the sole centre. The left sole starts and ends 11 cm to the left of the
 # right one, on the ground, and meets the ball half-way through the motion, 1 cm ahead and
 # 3 cm high, moving forward at 0.6 m/s. `motionspec replan --set ball.x=...` moves the ball.
-name: hoap3_kick
+name: hoap3_kick_sagittal
 robot: ../robots/hoap3/hoap3.yaml
 support: right
 joints: [legs]                      # 12 leg joints; arms, head and waist stay at the rest posture
@@ -30,7 +37,8 @@ equalities:
   - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
      value: {x: 0.0, y: 11 cm, z: 0.0}}
 inequalities:
-  - {type: joint_position}          # limits from the robot file / URDF
+  - {type: joint_position,           # limits from the robot file / URDF, hip yaws narrowed
+     limits: {WAIST_L_LR_joint: [-10 deg, 10 deg], WAIST_R_LR_joint: [-10 deg, 10 deg]}}
   - {type: joint_velocity}
   - {type: joint_torque}
   - {type: zmp}                     # inside the right sole rectangle
