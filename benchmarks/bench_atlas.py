@@ -47,7 +47,7 @@ import numpy as np
 from _machine import machine_info  # benchmarks/ is on sys.path when a script runs
 
 ROOT = Path(__file__).resolve().parents[1]
-TASK = "tasks/hoap3_kick.yaml"
+TASK = "tasks/hoap3_kick_free_yaw.yaml"
 RANGES = ["--range", "ball.x=-1cm..1.7cm", "--range", "ball.height=2.5cm..3.5cm"]
 SCALE_RANGES = ["--range", "ball.x=0.6cm..1.4cm", "--range", "ball.height=2.8cm..3.2cm"]
 TIMEOUT_S = 7200

@@ -17,7 +17,7 @@ from motionspec.replan import Replanner
 from motionspec.result import box_document, plan_document, write_json
 from motionspec.spec import load_task
 
-TASK = Path(__file__).resolve().parents[1] / "tasks" / "hoap3_kick_sagittal.yaml"
+TASK = Path(__file__).resolve().parents[1] / "tasks" / "hoap3_kick.yaml"
 
 
 def main() -> None:

@@ -239,11 +239,38 @@ def _task_of(doc: dict, path: Path):
     return task_of(doc, path)
 
 
+def _box_parameters(text: str) -> list[dict[str, Any]] | dict[str, Any]:
+    """``--parameters``: ``auto:K``, or comma-separated ``NAME[i]`` (a planned joint or a
+    robot group, coefficient i) and ``T`` items -> the task file's ``inflate.parameters``."""
+    import re
+
+    text = text.strip()
+    auto = re.fullmatch(r"auto\s*:\s*(\d+)", text)
+    if auto:
+        return {"auto": int(auto.group(1))}
+    items: list[dict[str, Any]] = []
+    for part in (p.strip() for p in text.split(",")):
+        if part == "T":
+            items.append({"duration": True})
+            continue
+        item = re.fullmatch(r"([A-Za-z_][\w.-]*)\[(\d+)\]", part)
+        if item is None:
+            raise SpecError("--parameters", f"{part!r} is not NAME[i], T or auto:K",
+                            "e.g. --parameters auto:8, or --parameters "
+                            "L_LFE_L_KN_joint[2],L_LAA_L_LFE_joint[2],T")
+        items.append({"joints": [item.group(1)], "index": int(item.group(2))})
+    return items
+
+
 @app.command()
 def inflate(
     result: Annotated[Path, typer.Argument(help="plan result JSON")],
     output: Annotated[Path, typer.Option("-o", "--output", help="box JSON to write")] = Path(
         "box.json"),
+    parameters: Annotated[str | None, typer.Option(
+        "--parameters", help="the box's parameters instead of the task's inflate.parameters: "
+        "auto:K (the K coefficients that move the targets most), or NAME[i],... (joint or "
+        "group NAME, coefficient i; T for the duration)")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Find the largest certified box of safe motions around the plan (task's inflate:)."""
@@ -251,6 +278,7 @@ def inflate(
 
     from motionspec.errors import NotCertifiedError, Origin
     from motionspec.inflate import inflate as run_inflate
+    from motionspec.inflate import inflate_spec
     from motionspec.result import box_document, read_json, write_json
     from motionspec.sip.problem import compile_task
 
@@ -264,11 +292,13 @@ def inflate(
                 Origin(str(result), None, "certified"), "the plan is not certified, so no box "
                 "around it can be", "plan with a verified backend (motionspec plan TASK "
                 "--backend taylor) or check the plan with motionspec verify")
+        override = None if parameters is None else _box_parameters(parameters)
         problem = compile_task(_task_of(doc, result))
         x_star = np.asarray(doc["decision"]["x"], dtype=float)
+        spec = inflate_spec(problem, x_star, override)
         with _progress(quiet) as say:
             try:
-                box = run_inflate(problem, x_star, progress=say)
+                box = run_inflate(problem, x_star, spec, progress=say)
             except NotCertifiedError as exc:  # the motion is the plan file's: name it
                 raise NotCertifiedError(Origin(str(result), None, "decision.x"), exc.problem,
                                         exc.fix) from None

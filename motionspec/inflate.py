@@ -58,25 +58,37 @@ class InflateSpec:
     max_pieces: int = 4_000
 
 
-def inflate_spec(problem: Problem, x_star: np.ndarray | None = None) -> InflateSpec:
+def inflate_spec(problem: Problem, x_star: np.ndarray | None = None,
+                 parameters: list[dict[str, Any]] | dict[str, Any] | None = None,
+                 ) -> InflateSpec:
     """Parse and check ``inflate:`` of the task (errors name the task file and field).
 
     ``parameters: {auto: k}`` is resolved at ``x_star`` (:func:`auto_parameters`).
+    ``parameters``, when given, replaces the section's (``motionspec inflate
+    --parameters``; the task then needs no ``inflate:`` section), and errors about it name
+    ``--parameters``.
     """
     task = problem.task
     raw = task.raw.get("inflate")
     where = str(task.file)
+    if parameters is not None:
+        raw = {**(raw or {}), "parameters": parameters}
     if raw is None:
         raise SpecError(Origin(where, None, "inflate"), "the task has no inflate section",
-                        "add inflate: {parameters: [{joints: [...], index: 2}]}")
-    error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(SCHEMA)
-                                             .iter_errors(raw))
-    if error is not None:  # a task built by hand: load_task has checked this already
-        path, problem_, fix = rephrase_schema_error(error, "task")
-        raise SpecError(Origin(where, None, format_path(("inflate", *path))), problem_, fix)
+                        "add inflate: {parameters: [{joints: [...], index: 2}]}, or give "
+                        "motionspec inflate --parameters")
 
     def fail(path: tuple, problem_: str, fix: str) -> SpecError:
+        if parameters is not None and tuple(path[:2]) == ("inflate", "parameters"):
+            return SpecError(Origin("--parameters", None, format_path(path[1:])), problem_,
+                             fix)
         return SpecError(Origin(where, None, format_path(path)), problem_, fix)
+
+    error = jsonschema.exceptions.best_match(jsonschema.Draft202012Validator(SCHEMA)
+                                             .iter_errors(raw))
+    if error is not None:  # a task built by hand, or --parameters: load_task checks files
+        path, problem_, fix = rephrase_schema_error(error, "task")
+        raise fail(("inflate", *path), problem_, fix)
 
     indices, labels = resolve_inflate(raw, problem.joints, task.robot.groups,
                                       problem.basis.n_free, fail, task.posture)

@@ -40,7 +40,7 @@ equalities:
   - {name: kick_end_flat, type: frame_orientation, frame: left_sole, at: 1.0,
      value: {roll: 0, pitch: 0, yaw: 0}}
 inequalities:
-  # The URDF's limits, hip yaws narrowed to +-10 deg (as in tasks/hoap3_kick_sagittal.yaml):
+  # The URDF's limits, hip yaws narrowed to +-10 deg (as in tasks/hoap3_kick.yaml):
   # left to their +-158 deg, the optimiser twists the pelvis 40 deg over both feet and kicks
   # with a straight knee and the ankle.
   - {type: joint_position,

@@ -1,10 +1,10 @@
-# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009), kept sagittal.
+# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009): the seed's sagittal kick.
 #
-# Same task as hoap3_kick.yaml but with both hip yaws limited to +-10 deg: left free, the
-# optimiser turns the kicking hip to its 90 deg yaw limit and kicks with the roll joints,
-# so the seed's six sagittal coefficients barely move the foot. Kept sagittal, the box of
-# those six reaches the seed's re-plan (ball at x = 1.5 cm, h = 3 cm) with the seed's
-# formulation, which keeps only the contact equality:
+# Both hip yaws are limited to +-10 deg so that the kick is done in the sagittal plane by
+# the hip pitch, knee and ankle pitch joints, as in the seed, and the seed's six box
+# parameters (the third coefficient of those joints) move the foot. Left free
+# (tasks/hoap3_kick_free_yaw.yaml), the optimiser turns the kicking hip to its 90 deg yaw
+# limit and kicks with the roll joints. The seed's re-plan keeps only the contact equality:
 #   motionspec replan box.json --set ball.x=1.5cm --equalities ball_contact
 #
 # The robot stands on its right foot (the fixed reference body) and kicks with the left one.
@@ -12,7 +12,7 @@
 # z up, origin at the sole centre. The left sole starts and ends 11 cm to the left of the
 # right one, on the ground, and meets the ball half-way through the motion, 1 cm ahead and
 # 3 cm high, moving forward at 0.6 m/s. `motionspec replan --set ball.x=...` moves the ball.
-name: hoap3_kick_sagittal
+name: hoap3_kick
 robot: ../robots/hoap3/hoap3.yaml
 support: right
 joints: [legs]                      # 12 leg joints; arms, head and waist stay at the rest posture

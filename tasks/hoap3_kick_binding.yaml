@@ -1,5 +1,5 @@
-# The bundled HOAP-3 kick (tasks/hoap3_kick.yaml) with LIMITS THAT BIND at the optimum: the
-# example of issue 11. Same robot, motion, equalities and cost; only two limits change:
+# The HOAP-3 kick with free hip yaws (tasks/hoap3_kick_free_yaw.yaml) with LIMITS THAT
+# BIND at the optimum: the example of issue 11. Same robot, motion, equalities and cost; only two limits change:
 #
 # - Support-leg torques: hip pitch 1.6 N m, knee and ankle pitch 2.0 N m (the robot file's
 #   ASSUMED 3.0 / 4.5 / 4.5 N m). Actuator assumption: the support leg's motors derated to

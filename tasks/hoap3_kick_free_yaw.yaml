@@ -1,11 +1,16 @@
-# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009).
+# The HOAP-3 kick of Lengagne, Ramdani and Fraisse (IROS 2009) with the hip yaws free.
+#
+# As tasks/hoap3_kick.yaml (the seed's sagittal kick) but every joint keeps its URDF limits:
+# the optimiser then turns the kicking hip to its 90 deg yaw limit and kicks partly with the
+# roll joints. Its boxes reach a wider range of contact heights than the sagittal kick's,
+# so the kick atlas is built on it.
 #
 # The robot stands on its right foot (the fixed reference body) and kicks with the left one.
 # Positions and velocities are in the z-up right sole frame R_SOLE: x forward, y left,
 # z up, origin at the sole centre. The left sole starts and ends 11 cm to the left of the
 # right one, on the ground, and meets the ball half-way through the motion, 1 cm ahead and
 # 3 cm high, moving forward at 0.6 m/s. `motionspec replan --set ball.x=...` moves the ball.
-name: hoap3_kick
+name: hoap3_kick_free_yaw
 robot: ../robots/hoap3/hoap3.yaml
 support: right
 joints: [legs]                      # 12 leg joints; arms, head and waist stay at the rest posture

@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 KICK = ROOT / "tasks" / "hoap3_kick.yaml"
+FREE_YAW = ROOT / "tasks" / "hoap3_kick_free_yaw.yaml"  # the kick with its hip yaws free
 ROBOT_FILE = ROOT / "robots" / "hoap3" / "hoap3.yaml"
 URDF = ROOT / "robots" / "hoap3" / "hoap3.urdf"
 RESULT_SCHEMA = ROOT / "schemas" / "result.schema.json"

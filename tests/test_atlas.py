@@ -33,7 +33,7 @@ from motionspec.atlas import (
 from motionspec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
-KICK = ROOT / "tasks" / "hoap3_kick.yaml"
+KICK = ROOT / "tasks" / "hoap3_kick_free_yaw.yaml"
 RANGES = ["--range", "ball.x=0.95cm..1.05cm", "--range", "ball.height=2.98cm..3cm"]
 SMALL = ["--max-boxes", "2", "--box-seconds", "1", "--grid", "3"]
 TIMEOUT = 600  # s, per command: a loaded 2-core machine builds a box in about a minute

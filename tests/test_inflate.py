@@ -57,7 +57,7 @@ def _sampled_delta(problem, x_star, i, sign, hi=0.5, steps=20):
 
 @pytest.mark.parametrize("joint,signs", [
     ("R_LR_R_LAA_joint", (-1.0, 1.0)),  # support hip roll: the ZMP/torque limits bind
-    ("WAIST_L_LR_joint", (-1.0,)),  # kicking hip yaw, downwards: the position hull binds
+    ("WAIST_L_LR_joint", (1.0,)),  # kicking hip yaw, upwards: its narrowed position limit
 ])
 def test_one_parameter_box_is_sound_and_maximal(kick, joint, signs):
     problem, x_star = kick
@@ -154,3 +154,53 @@ def test_auto_parameters_are_validated(tmp_path, section, message) -> None:
     run = CliRunner().invoke(app, ["validate", str(task)])
     assert run.exit_code == 2, run.stdout
     assert "inflate.parameters" in run.stderr and message in run.stderr, run.stderr
+
+
+@pytest.mark.parametrize("value,message", [
+    ("FOO[2]", "'FOO' is not a planned joint"),
+    ("knee", "is not NAME[i], T or auto:K"),
+    ("auto:0", "below the minimum"),
+    ("L_LFE_L_KN_joint[9]", "index 9 is past"),
+    ("L_LFE_L_KN_joint[2],L_LFE_L_KN_joint[2]", "already listed"),
+])
+def test_inflate_parameters_option_rejects_bad_values(kick_plan, tmp_path, value,
+                                                      message) -> None:
+    from typer.testing import CliRunner
+
+    from motionspec.cli import app
+
+    out = tmp_path / "box.json"
+    run = CliRunner().invoke(app, ["inflate", str(kick_plan.path), "--parameters", value,
+                                   "-o", str(out)])
+    assert run.exit_code == 2, run.stdout
+    line = run.stderr.strip()
+    assert "\n" not in line and line.startswith("error: --parameters") and message in line, line
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_inflate_parameters_option_grows_those_parameters(kick_plan, tmp_path) -> None:
+    """``--parameters`` replaces the task's six: the box file lists exactly the ones given,
+    its certificate replays, and a re-plan from it is certified by it."""
+    from typer.testing import CliRunner
+
+    from motionspec.cli import app
+    from motionspec.replan import Replanner
+    from motionspec.result import read_json
+
+    out = tmp_path / "box.json"
+    run = CliRunner().invoke(app, ["inflate", str(kick_plan.path), "--parameters",
+                                   "L_LAA_L_LFE_joint[2], L_LR_L_LAA_joint[2]", "-q",
+                                   "-o", str(out)])
+    assert run.exit_code == 0, run.stderr
+    doc = read_json(out)
+    assert doc["certified"] is True and doc["inflate"]["delta"] > 0
+    labels = [p["label"] for p in doc["inflate"]["parameters"]]
+    assert labels == ["L_LAA_L_LFE_joint[2]", "L_LR_L_LAA_joint[2]"], labels
+    replanner = Replanner.from_file(out, equalities=["ball_contact"])
+    assert replanner.labels == ("L_LAA_L_LFE_joint[2]", "L_LR_L_LAA_joint[2]")
+    # A contact point of a motion inside the box: reachable, so re-planned (replan falls
+    # back to least squares when the SQP from X* stalls on a bound of the box).
+    target = replanner.outputs(replanner.to_x(0.5 * replanner.u_upper))
+    sol = replanner.replan(target)
+    assert sol.ok and replanner.in_box(sol.x)
+    assert sol.targets == pytest.approx(target, abs=1e-12)

@@ -11,6 +11,7 @@ with the robot file and the URDF, read here directly.
 from __future__ import annotations
 
 import itertools
+import math
 import xml.etree.ElementTree as ET
 from typing import Any
 
@@ -141,10 +142,14 @@ def test_limits_come_from_the_robot_file_and_urdf(kick_plan) -> None:
     legs = robot["groups"]["right_leg"] + robot["groups"]["left_leg"]
     assert joints == legs
     urdf = {j.get("name"): j for j in ET.parse(URDF).getroot().iter("joint")}
+    # The task narrows both hip yaws to +-10 deg (its joint_position limits); the other
+    # joints keep the URDF's range.
+    narrowed = {"WAIST_L_LR_joint", "WAIST_R_LR_joint"}
     for name in joints:
         lim = urdf[name].find("limit")
-        assert limits["position"][name] == pytest.approx(
-            [float(lim.get("lower")), float(lim.get("upper"))], abs=1e-12)
+        expected = ([-math.radians(10), math.radians(10)] if name in narrowed
+                    else [float(lim.get("lower")), float(lim.get("upper"))])
+        assert limits["position"][name] == pytest.approx(expected, abs=1e-12)
         vmax, tmax = robot["limits"]["velocity"][name], robot["limits"]["torque"][name]
         assert limits["velocity"][name] == pytest.approx([-vmax, vmax], abs=1e-12)
         assert limits["torque"][name] == pytest.approx([-tmax, tmax], abs=1e-12)

@@ -6,7 +6,8 @@ certified), and every test reads it. What the tests pin down:
 
 - the seed's re-plan (ball.x = 1.5 cm at h = 3 cm) either succeeds inside the box or, when
   the box cannot reach it, fails with the closest reachable target, which ``--closest``
-  then reaches (the bundled kick's box cannot: see README "Re-planning");
+  then reaches (with the kick speed held too, the bundled kick's box cannot; with the
+  contact only, as the seed re-plans, it does: see README "Re-planning");
 - an unreachable target exits 3 naming the closest reachable one; ``--closest`` works;
 - re-planned motions of random reachable targets lie in the box and have no violation on
   dense samples (from the written file); ``motionspec verify`` certifies one from scratch;
@@ -17,7 +18,6 @@ certified), and every test reads it. What the tests pin down:
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 import threading
@@ -34,7 +34,7 @@ from motionspec.evaluate import margins
 from motionspec.motion import Motion
 from motionspec.reach import reach
 from motionspec.replan import RESIDUAL_TOL, Replanner, TargetUnreachable, sample_reachable
-from motionspec.result import box_document, read_json, replan_document, write_json
+from motionspec.result import read_json, replan_document, write_json
 from motionspec.verify import dense_check
 
 SEED_TARGET = {"ball.x": 0.015, "ball.height": 0.03}  # the seed's re-plan (IROS 2009)
@@ -94,9 +94,9 @@ def test_reachable_targets_in_box_and_no_rebuild(replanner: Replanner, reachable
 
 
 def test_seed_target(replanner: Replanner) -> None:
-    """The seed re-plans to ball.x = 1.5 cm at h = 3 cm. Inside our box that target is out
-    of reach (the box is one-sided along three of its six axes, see README): then the
-    closest reachable target must be reported, and re-planning to it must work."""
+    """The seed re-plans to ball.x = 1.5 cm at h = 3 cm. With the kick speed held too, six
+    parameters keep five equality components, and that target is out of reach (see README):
+    then the closest reachable target must be reported, and re-planning to it must work."""
     sol = replanner.solve(SEED_TARGET)
     if sol.ok:
         assert sol.in_box and sol.residual <= RESIDUAL_TOL
@@ -294,27 +294,11 @@ def test_cli_reach_writes_json(kick_box: Path, tmp_path: Path) -> None:
     assert run.exit_code == 2 and "valid targets: ball.height, ball.x" in run.stderr
 
 
-def test_seed_replan_on_the_sagittal_kick(tmp_path: Path) -> None:
+def test_seed_replan_on_the_bundled_kick(kick_box: Path, kick_plan) -> None:
     """The seed's re-plan (ball at 1.5 cm, 3 cm high), with its formulation (eq. 14: only
-    the contact equality kept), from the six-parameter box of the sagittal kick."""
-    from motionspec.inflate import inflate, inflate_spec
-    from motionspec.plan import plan
-    from motionspec.result import plan_document
-    from motionspec.spec import load_task
-
-    task = load_task(Path(__file__).resolve().parents[1] / "tasks" / "hoap3_kick_sagittal.yaml")
-    result = plan(task)
-    assert result.certified
-    plan_path = tmp_path / "plan.json"
-    write_json(plan_document(result, plan_path), plan_path)
-    spec = dataclasses.replace(inflate_spec(result.problem), tolerance=0.1)
-    box = inflate(result.problem, result.x, spec)
-    assert box.check.status == "certified"
-    box_path = tmp_path / "box.json"
-    write_json(box_document(json.loads(plan_path.read_text()), box, result.problem, box_path,
-                            plan_path), box_path)
-    replanner = Replanner.from_file(box_path, equalities=["ball_contact"])
+    the contact equality kept), from the six-parameter box of the bundled sagittal kick."""
+    replanner = Replanner.from_file(kick_box, equalities=["ball_contact"])
     sol = replanner.solve(SEED_TARGET)
     assert sol.ok and sol.in_box and sol.residual <= RESIDUAL_TOL
-    m = margins(result.problem, sol.x, np.linspace(0.0, 1.0, 5001))
+    m = margins(kick_plan.result.problem, sol.x, np.linspace(0.0, 1.0, 5001))
     assert all(v > 0 for v in m.worst.values()), m.worst

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
-from conftest import task_copy
+from conftest import FREE_YAW, task_copy
 
 from motionspec.backends.taylor import TaylorBackend
 from motionspec.certify import certify
@@ -136,7 +136,9 @@ def test_the_fixed_start_and_end_posture_holds_in_the_result(tmp_path) -> None:
     from motionspec.cli import app
     from motionspec.result import read_json
 
-    task = task_copy(tmp_path, *POSTURE, name="posture.yaml")
+    # The free-yaw kick: the sagittal kick's hip yaws are narrowed to +-10 deg, so pinning
+    # both at that limit at the start leaves its grid NLP no feasible kick.
+    task = task_copy(tmp_path, *POSTURE, name="posture.yaml", source=FREE_YAW)
     out = tmp_path / "plan.json"
     run = CliRunner().invoke(app, ["plan", str(task), "-o", str(out), "-q"])
     assert run.exit_code == 0, run.stderr
@@ -168,7 +170,8 @@ def test_a_bad_posture_is_one_line_naming_the_field(tmp_path, posture, field) ->
     line = run.stderr.strip()
     assert "\n" not in line and "Traceback" not in line
     # File, line where the loader knows it (a range checked against the URDF has none).
-    assert re.search(rf"bad\.yaml(:11)?: {re.escape(field)}", line), line
+    at = task.read_text().splitlines().index("posture: " + posture) + 1
+    assert re.search(rf"bad\.yaml(:{at})?: {re.escape(field)}", line), line
 
 
 def test_a_box_cannot_move_a_fixed_posture(tmp_path) -> None:

@@ -1,6 +1,6 @@
 # A HOAP-3 kick across the support leg: the example of the capsule_distance plugin.
 #
-# As tasks/hoap3_kick.yaml (standing on the right foot, kicking with the left), but the ball
+# As tasks/hoap3_kick_free_yaw.yaml (standing on the right foot, kicking with the left), but the ball
 # is ahead of the support foot's inner edge, 8 cm forward and only 3 cm to the left of the
 # right sole centre. Planned without the self-collision term, the left foot swings straight
 # through the right shin and foot (capsule gaps -3.9 cm and -1.6 cm); with it, the plan goes
