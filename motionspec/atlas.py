@@ -98,13 +98,17 @@ class TargetRange:
 
 
 def seed_key(task_sha256: str, targets: Mapping[str, float],
-             equalities: Sequence[str] | None = None) -> str:
+             equalities: Sequence[str] | None = None,
+             parameters: list[dict[str, Any]] | dict[str, Any] | None = None) -> str:
     """The file key of a seed: a hash of the task's SHA-256 and the seed's targets (and of
-    the equalities re-planning keeps, when not all: its reach file depends on them)."""
+    the equalities re-planning keeps, when not all: its reach file depends on them; and of
+    the box parameters, when they replace the task's: its box depends on them)."""
     what: dict[str, Any] = {"task": task_sha256,
                             "targets": {k: float(v).hex() for k, v in sorted(targets.items())}}
     if equalities:
         what["equalities"] = sorted(equalities)
+    if parameters is not None:
+        what["parameters"] = parameters
     text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -154,7 +158,8 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
     atlas DIR), ``key``, ``seed`` ({target: SI value}), ``initial`` (X to warm-start IPOPT
     from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
     targets), ``grid`` (grid targets, rows), ``equalities`` (those re-planning keeps; None:
-    all). A box file already in the folder is reused
+    all), ``parameters`` (the box's, replacing the task's ``inflate.parameters``; None:
+    the task's). A box file already in the folder is reused
     (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets the
     box re-plans (``covered``, indices), its X* and its outer hull (:func:`_outer`)."""
     from motionspec.inflate import inflate, inflate_spec
@@ -180,7 +185,8 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
             result = plan(task, initial=initial)
             plan_doc = plan_document(result, paths["plan"])
             write_json(plan_doc, paths["plan"])
-            spec = replace(inflate_spec(result.problem), seconds=float(job["box_seconds"]))
+            spec = replace(inflate_spec(result.problem, result.x, job.get("parameters")),
+                           seconds=float(job["box_seconds"]))
             box = inflate(result.problem, result.x, spec)
         except (SolveError, SpecError) as exc:  # an uncertifiable seed: a hole, not a crash
             return record | _failed(paths["failed"], str(exc))
@@ -360,13 +366,16 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                 seconds: float | None = None, box_seconds: float = 60.0,
                 points: Sequence[int] | None = None, batch: int | None = None,
                 equalities: Sequence[str] | None = None,
+                parameters: list[dict[str, Any]] | dict[str, Any] | None = None,
                 progress: Progress | None = None) -> dict[str, Any]:
     """Build (or resume) the atlas of ``task_path`` over ``ranges`` into ``folder``.
 
     Seeds are Dask tasks (:func:`build_seed`) on a LocalCluster of ``workers`` processes or
     on the cluster at ``scheduler``; ``batch`` seeds per round (default: ``workers``),
     ``max_boxes`` seeds in all, new rounds only within ``seconds``; re-planning keeps
-    ``equalities`` (default: all). Writes and returns the ``atlas.json`` document.
+    ``equalities`` (default: all); each box grows ``parameters`` (the task's
+    ``inflate.parameters`` format; default: the task's). Writes and returns the
+    ``atlas.json`` document.
     """
     from distributed import as_completed
 
@@ -380,7 +389,9 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     task = load_task(task_path)
     check_ranges(ranges, task.targets)
     problem = compile_task(task)
-    inflate_spec(problem)  # a task without inflate: is bad input, before any cluster starts
+    # Bad box parameters are bad input before any cluster starts (auto ones are checked by
+    # picking them at the initial guess; each seed picks its own at its X*).
+    inflate_spec(problem, problem.initial_guess(), parameters)
     labels = [eq.label for eq in problem.equalities]
     for name in equalities or ():
         if name not in labels:
@@ -403,6 +414,13 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     say(f"atlas of {task.name} over {', '.join(names)}: {len(grid)} grid targets, "
         f"on {cluster_name}")
     doc: dict[str, Any] = {}
+
+    def build() -> dict[str, Any]:  # atlas.json's record of how it was built
+        return {"box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
+                "batch": batch, "workers": workers, "scheduler": scheduler,
+                "parameters": parameters, "rounds": rounds,
+                "elapsed": round(time.perf_counter() - start, 3)}
+
     with _client(workers, scheduler) as client:
         while len(state.boxes) + len(state.failed) < max_boxes:
             if seconds is not None and time.perf_counter() - start > seconds:
@@ -419,8 +437,8 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                 target = {n: float(v) for n, v in zip(names, grid[i], strict=True)}
                 jobs.append({
                     "task": str(Path(task_path).resolve()), "folder": str(folder.resolve()),
-                    "key": seed_key(task.sha256, target, equalities), "seed": target,
-                    "equalities": equalities,
+                    "key": seed_key(task.sha256, target, equalities, parameters),
+                    "seed": target, "equalities": equalities, "parameters": parameters,
                     "initial": None if source is None else state.boxes[source]["x"],
                     "box_seconds": box_seconds, "names": names, "grid": grid.tolist()})
             # key=: one task per seed in the scheduler, even if submitted twice; retries=: a
@@ -449,18 +467,14 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
             for record in records:  # merged in seed order: the same atlas whoever finished
                 assert record is not None
                 state.add(record)
-            doc = atlas_document(task, task_path, ranges, points, state, folder, {
-                "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
-                "batch": batch, "workers": workers, "scheduler": scheduler,
-                "rounds": rounds, "elapsed": round(time.perf_counter() - start, 3)}, equalities)
+            doc = atlas_document(task, task_path, ranges, points, state, folder, build(),
+                                 equalities)
             write_atlas(doc, folder / "atlas.json")
             say(f"{len(state.boxes)} boxes, {len(state.failed)} failed seeds, coverage "
                 f"{state.share:.1%} of {len(grid)} grid targets")
     if not doc:
-        doc = atlas_document(task, task_path, ranges, points, state, folder, {
-            "box_seconds": box_seconds, "max_boxes": max_boxes, "seconds": seconds,
-            "batch": batch, "workers": workers, "scheduler": scheduler, "rounds": rounds,
-            "elapsed": round(time.perf_counter() - start, 3)}, equalities)
+        doc = atlas_document(task, task_path, ranges, points, state, folder, build(),
+                             equalities)
         write_atlas(doc, folder / "atlas.json")
     return doc
 

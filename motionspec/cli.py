@@ -699,6 +699,9 @@ def atlas(
     equalities: Annotated[str | None, typer.Option(
         help="comma-separated task equalities re-planning keeps (default: all), e.g. "
              "--equalities ball_contact (the seed's re-planning)")] = None,
+    parameters: Annotated[str | None, typer.Option(
+        "--parameters", help="each box's parameters instead of the task's "
+        "inflate.parameters, as for motionspec inflate: auto:K or NAME[i],...")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Cover a range of targets with certified boxes (plan, certify, inflate, reach per
@@ -715,6 +718,7 @@ def atlas(
         spec = load_task(task)
         parsed = [_parse_range(item, spec.target_kinds, spec.targets) for item in ranges]
         check_ranges(parsed, spec.targets)
+        box_parameters = None if parameters is None else _box_parameters(parameters)
         n_workers = workers or os.cpu_count() or 1
         points = None
         if grid is not None:
@@ -723,7 +727,8 @@ def atlas(
             doc = build_atlas(task, parsed, folder, workers=n_workers, scheduler=scheduler,
                               max_boxes=max_boxes, seconds=seconds, box_seconds=box_seconds,
                               points=points, batch=batch,
-                              equalities=_names(equalities), progress=say)
+                              equalities=_names(equalities),
+                              parameters=box_parameters, progress=say)
         if not doc["boxes"]:
             from motionspec.errors import SolveError
 

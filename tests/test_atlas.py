@@ -245,6 +245,46 @@ def test_unknown_equality(tmp_path: Path) -> None:
     assert not out.exists()
 
 
+@pytest.mark.parametrize("value,says", [
+    ("FOO[2]", "'FOO' is not a planned joint"),
+    ("auto:x", "is not NAME[i], T or auto:K"),
+])
+def test_bad_box_parameters(value: str, says: str, tmp_path: Path) -> None:
+    out = tmp_path / "atlas"
+    run = _motionspec("atlas", str(KICK), *RANGES, "--parameters", value, "-o", str(out),
+                      timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1 and run.stderr.startswith("error: --parameters")
+    assert says in run.stderr, run.stderr
+    assert not out.exists()
+
+
+def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
+    """``--parameters`` replaces the task's box parameters in every seed (in process here,
+    as a worker runs it), and is part of the seed's key: a box of other parameters is
+    another file."""
+    from motionspec.atlas import build_seed
+    from motionspec.result import read_json
+    from motionspec.spec import load_task
+
+    sha = load_task(KICK).sha256
+    seed = {"ball.x": 0.01, "ball.height": 0.03}
+    parameters = [{"joints": ["L_LAA_L_LFE_joint"], "index": 2},
+                  {"joints": ["L_LR_L_LAA_joint"], "index": 2}]
+    key = seed_key(sha, seed, ["ball_contact"], parameters)
+    assert key != seed_key(sha, seed, ["ball_contact"])
+    grid = [[0.01, 0.03]]
+    record = build_seed({"task": str(KICK), "folder": str(tmp_path), "key": key, "seed": seed,
+                         "initial": None, "box_seconds": 1.0, "names": ["ball.x", "ball.height"],
+                         "grid": grid, "equalities": ["ball_contact"],
+                         "parameters": parameters})
+    assert record["status"] == "box", record
+    box = read_json(tmp_path / "boxes" / f"{key}.box.json")
+    assert [p["label"] for p in box["inflate"]["parameters"]] == [
+        "L_LAA_L_LFE_joint[2]", "L_LR_L_LAA_joint[2]"]
+    assert record["covered"] == [0]  # the seed's own target, through the replayed box
+
+
 def test_seeds_follow_the_coverage() -> None:
     """Without coverage: the task's own target first, then far targets; with coverage: the
     uncovered targets nearest the covered ones, warm-started from the box covering them."""
