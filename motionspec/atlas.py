@@ -251,11 +251,29 @@ def _candidates(points: np.ndarray, reach_doc: dict[str, Any]) -> np.ndarray:
 def cover(replanner: Any, names: Sequence[str], grid: np.ndarray,
           reach_doc: dict[str, Any]) -> list[int]:
     """Indices of the grid targets the box's re-planner re-plans successfully (the other
-    targets at the task's values): each such motion is certified by the box."""
+    targets at the task's values): each such motion is certified by the box.
+
+    Each target is solved from X*, then, if that fails, from the centre of the sub-box
+    whose enclosure holds it nearest to its middle, as :meth:`Atlas.solve` does: X* sits on
+    a bound along the box's one-sided axes, where the SQP can stall in its first step
+    although a motion of the box reaches the target."""
+    lo, hi = _outer(reach_doc)
+    sub = reach_doc["sub_boxes"]
+    centres = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
+                     + np.asarray(sub["parameters_upper"], dtype=float))
+    mid = 0.5 * (lo + hi)
+    scale = np.where(hi.max(axis=0) > lo.min(axis=0), hi.max(axis=0) - lo.min(axis=0), 1.0)
     covered = []
     for i in np.flatnonzero(_candidates(grid, reach_doc)):
         targets = dict(zip(names, grid[i].tolist(), strict=True))
         if replanner.solve(targets).ok:
+            covered.append(int(i))
+            continue
+        rows = np.flatnonzero(np.all((lo <= grid[i]) & (grid[i] <= hi), axis=1))
+        nearest = rows[np.argmin(np.sum(((mid[rows] - grid[i]) / scale) ** 2, axis=1))]
+        x0 = replanner.x_star.copy()
+        x0[replanner.index] = centres[nearest]
+        if replanner.solve(targets, x0).ok:
             covered.append(int(i))
     return covered
 

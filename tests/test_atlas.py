@@ -285,6 +285,32 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
     assert record["covered"] == [0]  # the seed's own target, through the replayed box
 
 
+def test_cover_retries_from_the_sub_box_holding_the_target() -> None:
+    """A grid target X* does not re-plan (the SQP stalls on a bound of the box) is solved
+    again from the centre of the sub-box whose enclosure holds it nearest its middle; one
+    outside every enclosure costs no solve."""
+    from types import SimpleNamespace
+
+    from motionspec.atlas import cover
+
+    reach_doc = {"sub_boxes": {
+        "outputs_lower": [[0.0, 0.0], [1.0, 0.0]], "outputs_upper": [[1.0, 1.0], [2.0, 1.0]],
+        "parameters_lower": [[10.0], [20.0]], "parameters_upper": [[12.0], [22.0]]}}
+    calls: list[tuple[float, float | None]] = []
+
+    def solve(targets, x0=None):
+        start = None if x0 is None else float(x0[1])
+        calls.append((targets["a"], start))
+        # Only the start in the second sub-box reaches targets beyond a = 1.5.
+        return SimpleNamespace(ok=targets["a"] < 1.5 or start == 21.0)
+
+    replanner = SimpleNamespace(x_star=np.array([0.3, 11.0]), index=np.array([1]),
+                                solve=solve)
+    grid = np.array([[0.5, 0.5], [1.8, 0.5], [5.0, 0.5]])
+    assert cover(replanner, ["a", "b"], grid, reach_doc) == [0, 1]
+    assert calls == [(0.5, None), (1.8, None), (1.8, 21.0)]
+
+
 def test_seeds_follow_the_coverage() -> None:
     """Without coverage: the task's own target first, then far targets; with coverage: the
     uncovered targets nearest the covered ones, warm-started from the box covering them."""
