@@ -75,9 +75,6 @@ GRID_POINTS = {1: 101, 2: 31, 3: 10}
 #: defaults are 500 and 2^12: the atlas needs only an index, and reach runs once per box).
 REACH_SAMPLES = 200
 REACH_SPLITS = 10
-#: How many seeds of a round may sit within this many grid steps of each other: seeds too
-#: close together re-plan the same targets.
-SEED_SPACING = 3.0
 #: Cells of the index over the sub-boxes' outer enclosures that ``Atlas.solve`` tests a
 #: target against (about this many in all, split evenly over the ranges): testing every
 #: sub-box of every box (2^10 each) would cost ~0.1 ms per box on a loaded 2-core machine.
@@ -317,6 +314,7 @@ class _State:
     failed: list[dict[str, Any]] = field(default_factory=list)
     tried: set[int] = field(default_factory=set)  # grid indices already seeded
     covered_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    seeds: list[int] = field(default_factory=list)  # grid index of each box's seed
 
     def __post_init__(self) -> None:
         self.covered_by = np.full(len(self.grid), -1, dtype=int)
@@ -326,6 +324,8 @@ class _State:
             self.failed.append(record)
             return
         self.boxes.append(record)
+        seed = np.array(list(record["seed"].values()), dtype=float)
+        self.seeds.append(int(np.argmin(np.max(np.abs(self.grid - seed), axis=1))))
         for i in record["covered"]:
             if self.covered_by[i] < 0:
                 self.covered_by[i] = len(self.boxes) - 1
@@ -351,14 +351,17 @@ def _spread(order: Sequence[int], unit: np.ndarray, count: int, spacing: float) 
     return picked
 
 
-def next_seeds(state: _State, unit: np.ndarray, first: int, count: int,
-               step: float) -> list[tuple[int, int | None]]:
+def next_seeds(state: _State, unit: np.ndarray, first: int,
+               count: int) -> list[tuple[int, int | None]]:
     """The next round's seeds as ``(grid index, box to warm-start from or None)``.
 
     Without any covered target: ``first`` (the grid target nearest the task's own targets)
-    and the untried targets farthest from the tried ones. Otherwise the untried uncovered
-    targets nearest to a covered one, spread ``SEED_SPACING`` grid steps apart, each
-    warm-started from the box covering its nearest covered neighbour.
+    and the untried targets farthest from the tried ones. Otherwise, greedily, the untried
+    uncovered targets whose box is expected to cover the most uncovered grid targets
+    (:func:`_footprint`: what the boxes built so far covered around their own seeds,
+    shifted there), ties broken by the distance to a covered target; each pick's expected
+    targets count as covered for the next pick of the round. Each is warm-started from the
+    box covering its nearest covered neighbour.
     """
     open_ = [i for i in range(len(unit)) if state.covered_by[i] < 0 and i not in state.tried]
     if not open_ or count <= 0:
@@ -372,11 +375,52 @@ def next_seeds(state: _State, unit: np.ndarray, first: int, count: int,
         return [(i, None) for i in _spread(order, unit, count, 0.5)]
     dist = np.max(np.abs(unit[open_][:, None, :] - unit[covered][None, :, :]), axis=2)
     nearest = dist.argmin(axis=1)
-    rank = {i: (float(dist[k, nearest[k]]), i) for k, i in enumerate(open_)}
-    order = sorted(open_, key=lambda i: rank[i])
-    picks = _spread(order, unit, count, SEED_SPACING * step)
+    near = dist[np.arange(len(open_)), nearest]
+    coords = _lattice(unit)
+    index = np.full(coords.max(axis=0) + 1, -1, dtype=int)  # lattice point -> grid index
+    index[tuple(coords.T)] = np.arange(len(coords))
+    offsets, weights = _footprint(state, coords)
+    # Each open target's expected targets: its lattice point shifted by every offset.
+    at = coords[open_][:, None, :] + offsets[None, :, :]
+    inside = np.all((at >= 0) & (at < np.array(index.shape)), axis=2)
+    hit = np.where(inside, index[tuple(np.clip(at, 0, np.array(index.shape) - 1).T)].T, -1)
+    expected = state.covered_by >= 0  # covered, or expected to be by this round's picks
+    free = np.ones(len(open_), dtype=bool)
+    picks: list[int] = []
+    for _ in range(min(count, len(open_))):
+        gain = np.where((hit >= 0) & ~expected[np.maximum(hit, 0)], weights, 0.0).sum(axis=1)
+        # Most expected gain first, then nearest to a covered target, then grid order.
+        order = np.lexsort((np.asarray(open_), near, -gain))
+        k = int(next(k for k in order if free[k]))
+        free[k] = False
+        picks.append(open_[k])
+        likely = hit[k][(hit[k] >= 0) & (weights >= 0.5)]
+        expected[likely] = True
     where = {i: k for k, i in enumerate(open_)}
     return [(i, int(state.covered_by[covered[nearest[where[i]]]])) for i in picks]
+
+
+def _lattice(unit: np.ndarray) -> np.ndarray:
+    """Integer coordinates of each grid target on its lattice (one axis per range)."""
+    coords = np.zeros(unit.shape, dtype=int)
+    for d in range(unit.shape[1]):
+        n = len(np.unique(unit[:, d]))
+        coords[:, d] = np.rint(unit[:, d] * max(n - 1, 1)).astype(int) if n > 1 else 0
+    return coords
+
+
+def _footprint(state: _State, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice offsets from a box's seed to the grid targets it covers (rows), each with
+    the share of the boxes built so far that covered it: the shape a new box is expected
+    to cover around its own seed."""
+    counts: dict[tuple[int, ...], int] = {}
+    for box, seed in zip(state.boxes, state.seeds, strict=True):
+        for j in box["covered"]:
+            offset = tuple((coords[j] - coords[seed]).tolist())
+            counts[offset] = counts.get(offset, 0) + 1
+    keys = sorted(counts)
+    offsets = np.array(keys, dtype=int).reshape(-1, coords.shape[1])
+    return offsets, np.array([counts[o] / len(state.boxes) for o in keys])
 
 
 def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
@@ -421,7 +465,6 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     points = list(points or default_points(ranges))
     grid = grid_targets(ranges, points)
     unit = _normalise(grid, ranges)
-    step = 1.0 / max(max(points) - 1, 1)
     names = [r.name for r in ranges]
     own = np.array([min(max(task.targets[r.name], r.lower), r.upper) for r in ranges])
     first = int(np.argmin(np.max(np.abs(unit - _normalise(own[None], ranges)), axis=1)))
@@ -445,7 +488,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                 say("time budget spent: no new round")
                 break
             room = max_boxes - len(state.boxes) - len(state.failed)
-            seeds = next_seeds(state, unit, first, min(batch, room), step)
+            seeds = next_seeds(state, unit, first, min(batch, room))
             if not seeds:
                 break
             rounds += 1

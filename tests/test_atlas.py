@@ -312,23 +312,33 @@ def test_cover_retries_from_the_sub_box_holding_the_target() -> None:
 
 
 def test_seeds_follow_the_coverage() -> None:
-    """Without coverage: the task's own target first, then far targets; with coverage: the
-    uncovered targets nearest the covered ones, warm-started from the box covering them."""
+    """Without coverage: the task's own target first, then far targets. With coverage: the
+    targets where a box shaped like those built so far (shifted to the new seed) covers the
+    most uncovered targets, warm-started from the box covering their nearest neighbour;
+    a round's picks do not count the targets an earlier pick is expected to cover."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
-    grid = grid_targets(ranges, [11, 11])
+    grid = grid_targets(ranges, [11, 11])  # index = 11 * ia + ib
     state = _State(grid)
     first = 60  # (0.5, 0.5)
-    seeds = next_seeds(state, grid, first, 2, 0.1)
+    seeds = next_seeds(state, grid, first, 2)
     assert seeds[0] == (first, None) and seeds[1][1] is None
     assert np.max(np.abs(grid[seeds[1][0]] - grid[first])) >= 0.5
     state.tried.update(i for i, _ in seeds)
-    state.add({"status": "box", "covered": [first, first + 1], "key": "k", "seed": {}})
-    seeds = next_seeds(state, grid, first, 2, 0.1)
+    # A box that covers its seed and the three targets below it in b (a wedge, as with
+    # the kick speed held).
+    state.add({"status": "box", "covered": [first - 3, first - 2, first - 1, first],
+               "key": "k", "seed": {"a": 0.5, "b": 0.5}})
+    seeds = next_seeds(state, grid, first, 2)
     assert all(source == 0 for _, source in seeds)
-    near = [float(np.max(np.abs(grid[i] - grid[[first, first + 1]]), axis=1).min())
-            for i, _ in seeds]
-    assert near[0] == pytest.approx(0.1)  # a grid neighbour of the covered targets
-    assert seeds == next_seeds(state, grid, first, 2, 0.1)  # deterministic
+    picks = [i for i, _ in seeds]
+    # Each pick's own column below it is uncovered (4 expected targets): not a target
+    # right under the covered ones, whose shifted wedge would fall on covered ones.
+    for i in picks:
+        assert all(state.covered_by[j] < 0 for j in range(i - 3, i + 1)), i
+    # The second pick does not expect the first pick's targets.
+    a, b = picks
+    assert not set(range(a - 3, a + 1)) & set(range(b - 3, b + 1))
+    assert seeds == next_seeds(state, grid, first, 2)  # deterministic
 
 
 def test_seed_keys() -> None:
