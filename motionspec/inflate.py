@@ -34,7 +34,7 @@ from motionspec import registry
 from motionspec.backends.base import Backend
 from motionspec.certify import Certificate, Partition, certify, linear_excess
 from motionspec.errors import NotCertifiedError, Origin, SpecError
-from motionspec.evaluate import margins
+from motionspec.evaluate import margins_batch
 from motionspec.sip.problem import Problem
 from motionspec.spec.loader import inflate_schema, rephrase_schema_error, resolve_inflate
 from motionspec.spec.yaml_io import format_path
@@ -193,8 +193,10 @@ def _sampled_counterexample(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray
         x = 0.5 * (x_lo + x_hi)
         x[moving] = np.where(row, x_hi[moving], x_lo[moving])
         candidates.append(x)
-    for x in candidates:
-        m = margins(problem, x, s, pointwise_only=True)
+    # All candidates in one sampling call (identical margins): the first one in order that
+    # fails is the counterexample, as when they were sampled one by one.
+    for x, m in zip(candidates, margins_batch(problem, np.array(candidates), s,
+                                              pointwise_only=True), strict=True):
         for family, worst in m.worst.items():
             if worst < 0:
                 comp, at = m.where[family]
@@ -220,36 +222,57 @@ def _in_duration(problem: Problem, t_lo: float, t_hi: float) -> bool:
     return dur.min <= t_lo and t_hi <= dur.max
 
 
-def _feasible_point(problem: Problem, x: np.ndarray, samples: np.ndarray) -> bool:
-    """Sampled check of one motion (pointwise) plus the exact hull rows."""
-    if not _in_duration(problem, x[0], x[0]):
-        return False
-    m = margins(problem, x, samples, pointwise_only=True)
-    if any(v < 0 for v in m.worst.values()):
-        return False
-    return all(v <= 0 for v in linear_excess(problem, x, x).values())
+def _feasible_points(problem: Problem, xs: np.ndarray, samples: np.ndarray) -> list[bool]:
+    """Sampled check of each motion (row of ``xs``; pointwise, one sampling call for all)
+    plus the exact hull rows."""
+    inside = [_in_duration(problem, x[0], x[0]) for x in xs]
+    sampled = [x for x, ok in zip(xs, inside, strict=True) if ok]
+    found = iter(margins_batch(problem, np.array(sampled), samples, pointwise_only=True)
+                 if sampled else ())
+    out = []
+    for x, ok in zip(xs, inside, strict=True):
+        if ok:
+            m = next(found)
+            ok = (not any(v < 0 for v in m.worst.values())
+                  and all(v <= 0 for v in linear_excess(problem, x, x).values()))
+        out.append(ok)
+    return out
 
 
 def distance_weights(problem: Problem, x_star: np.ndarray, indices, limit: float = 1.0,
                      steps: int = 18) -> tuple[np.ndarray, np.ndarray]:
-    """Distance from X* to the first sampled violation along each axis, each sign."""
+    """Distance from X* to the first sampled violation along each axis, each sign.
+
+    The bisections of every (sign, axis) run in lockstep, so that each step samples all
+    their motions in one call; each bisection sees the same points as on its own.
+    """
     samples = np.linspace(0.0, 1.0, 401)
-    out = np.zeros((2, len(indices)))
+    axes = []  # (side, k, direction)
     for side, sign in enumerate((-1.0, 1.0)):
         for k, i in enumerate(indices):
-            lo, hi = 0.0, limit
             e = np.zeros_like(x_star)
             e[i] = sign
-            if _feasible_point(problem, x_star + hi * e, samples):
-                out[side, k] = hi
-                continue
-            for _ in range(steps):
-                mid = 0.5 * (lo + hi)
-                if _feasible_point(problem, x_star + mid * e, samples):
-                    lo = mid
-                else:
-                    hi = mid
-            out[side, k] = hi
+            axes.append((side, k, e))
+    out = np.zeros((2, len(indices)))
+    lo = np.zeros(len(axes))
+    hi = np.full(len(axes), limit)
+    at_limit = _feasible_points(problem, np.array([x_star + limit * e for _, _, e in axes]),
+                                samples)
+    open_ = [a for a, ok in enumerate(at_limit) if not ok]  # the others stay at the limit
+    for _ in range(steps):
+        if not open_:
+            break
+        mid = 0.5 * (lo[open_] + hi[open_])
+        feasible = _feasible_points(
+            problem, np.array([x_star + m * axes[a][2] for a, m in zip(open_, mid, strict=True)]),
+            samples)
+        for a, m, ok in zip(open_, mid, feasible, strict=True):
+            if ok:
+                lo[a] = m
+            else:
+                hi[a] = m
+    for a, (side, k, _) in enumerate(axes):
+        out[side, k] = hi[a]
     return out[0], out[1]
 
 

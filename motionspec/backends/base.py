@@ -19,6 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from motionspec.backends.spans import SpanFunctions, local_time, span_coefficients, span_of
+from motionspec.evaluate import map_call
 from motionspec.sip.problem import Problem
 
 
@@ -113,10 +114,13 @@ class _Bound:
     def hess_x(self, lo, hi, moving: tuple[int, ...]):
         return self._call(self._f.hess_subset(moving), lo, hi)
 
-    def point(self, u, x):
-        """Float values at local times ``u`` (1, n) for X columns ``x`` (n_x, n)."""
-        n = u.shape[1]
-        return self._f.point.map(n)(u, x, np.tile(self._poly[:1].T, n))
+    def point(self, u, x) -> np.ndarray:
+        """Float values (n_comp, n) at local times ``u`` (1, n) for X columns ``x`` (n_x, n):
+        ``point.map(n)``'s, called without converting to and from DMs (:func:`map_call`)."""
+        n = np.shape(u)[1]
+        args = [np.reshape(u, (n, 1)), np.asarray(x, dtype=float).T,
+                np.tile(self._poly[:1], (n, 1))]
+        return map_call(self._f.point, [args])[0].T
 
 
 def tile(x: np.ndarray, n: int) -> np.ndarray:

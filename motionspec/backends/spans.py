@@ -9,9 +9,11 @@ straddle a knot: each enclosure is computed with the function of the span it lie
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -71,16 +73,31 @@ class SpanFunctions:
         values = certificate(span_state(self.problem, poly, u, x))
         return u, x, poly, values
 
-    def _interval(self, name: str, expr_of) -> IntervalFunction:
+    @cached_property
+    def _graph_digest(self) -> bytes:
+        """SHA-256 of the values' graph in ``(u, X, poly)`` and of this module (which
+        derives the tapes from it): with a tape's name and moving tuple, it names the tape
+        exactly, so a change of task, robot, URDF, limits or derivation changes the key."""
         u, x, poly, values = self._symbols
-        return IntervalFunction(
-            ca.Function(name, [u, x, poly], [ca.cse(expr_of(u, x, values))]))
+        h = hashlib.sha256(ca.Function("span_values", [u, x, poly], [values])
+                           .serialize().encode())
+        h.update(Path(__file__).read_bytes())
+        return h.digest()
+
+    def _interval(self, name: str, expr_of, moving: tuple[int, ...] = ()) -> IntervalFunction:
+        """The tape of ``expr_of(u, X, values)``, from the disk cache of tapes when it holds
+        it: building one (derivatives, CSE, tape compilation) takes 0.2-4 s on the kick,
+        paid again by every process otherwise."""
+        u, x, poly, values = self._symbols
+        key = hashlib.sha256(self._graph_digest + repr((name, moving)).encode()).hexdigest()
+        return IntervalFunction.cached(key, lambda: ca.Function(
+            name, [u, x, poly], [ca.cse(expr_of(u, x, values))]))
 
     def _subset(self, name: str, moving: tuple[int, ...], expr_of) -> IntervalFunction:
         """:meth:`_interval` of a function of the entries ``moving``, built once per tuple."""
         key = (name, moving)
         if key not in self._subset_cache:
-            self._subset_cache[key] = self._interval(name, expr_of)
+            self._subset_cache[key] = self._interval(name, expr_of, moving)
         return self._subset_cache[key]
 
     @cached_property

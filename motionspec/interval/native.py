@@ -58,7 +58,7 @@ import numpy.typing as npt
 from motionspec.interval import arith
 from motionspec.sip.kernels import _digest_file, _fingerprint, _intact, _publish, cache_dir
 
-__all__ = ["CFLAGS", "NativeEngine", "Program", "build_program", "library"]
+__all__ = ["CFLAGS", "NativeEngine", "Program", "build_program", "library", "valid_program"]
 
 SOURCE = Path(__file__).with_name("native.c")
 #: -O2 plus the cost model that lets GCC vectorise loops with an epilogue (GCC 12's -O2
@@ -280,6 +280,57 @@ def build_program(
         load_nz=np.asarray([nz for _, _, nz in load_ids], dtype=np.int64),
         n_out_rows=int(offsets[-1]),
     )
+
+
+def valid_program(program: Program, nnz_in: Sequence[int], n_out_rows: int) -> bool:
+    """Whether ``program`` (read back from a file) is one the VM can run safely.
+
+    ``ivm_run`` trusts its program: a row, an output or an input nonzero out of range would
+    read or write outside its arrays. A program :func:`build_program` made always passes;
+    this checks the types, shapes, op codes, every index and the aliasing rules for one that
+    was stored (the tape cache), against the function's inputs ``nnz_in`` and its
+    ``n_out_rows``. It cannot tell a different but well-formed program: the cache's keys
+    and checksums guard that.
+    """
+    kinds = {"code": np.int32, "param": np.float64, "const_row": np.int32,
+             "const_lo": np.float64, "const_hi": np.float64, "load_row": np.int32,
+             "load_input": np.intp, "load_nz": np.int64}
+    for name, dtype in kinds.items():
+        arr = getattr(program, name)
+        if not isinstance(arr, np.ndarray) or arr.dtype != dtype or not arr.flags.c_contiguous:
+            return False
+    code, n_rows = program.code, program.n_rows
+    n = len(program.param)
+    if (code.shape != (n, 4) or program.param.ndim != 1 or n_rows < 1
+            or program.n_out_rows != n_out_rows):
+        return False
+    n_const, n_load = len(program.const_row), len(program.load_row)
+    if (program.const_row.shape != (n_const,) or program.const_lo.shape != (n_const,)
+            or program.const_hi.shape != (n_const,) or program.load_row.shape != (n_load,)
+            or program.load_input.shape != (n_load,) or program.load_nz.shape != (n_load,)):
+        return False
+    op, dst, a, b = code.T
+    store = op == _STORE
+    # destinations: a work row, or for STORE an output row; operands: work rows
+    if ((op < 0) | (op > _STORE)).any() or ((a < 0) | (a >= n_rows) | (b < 0)
+                                            | (b >= n_rows)).any():
+        return False
+    if ((dst < 0) | (dst >= np.where(store, n_out_rows, n_rows))).any():
+        return False
+    # what ivm_run relies on: a result never aliases an operand, constants are never written
+    compute = ~store
+    if ((dst == a) & compute).any() or ((dst == b) & compute).any():
+        return False
+    if np.isin(dst[compute], program.const_row).any():
+        return False
+    for rows in (program.const_row, program.load_row):
+        if ((rows < 0) | (rows >= n_rows)).any():
+            return False
+    inputs = np.asarray(list(nnz_in) or [0], dtype=np.int64)
+    if ((program.load_input < 0) | (program.load_input >= len(nnz_in))).any():
+        return False
+    return bool(((program.load_nz >= 0)
+                 & (program.load_nz < inputs[program.load_input])).all())
 
 
 class NativeEngine:

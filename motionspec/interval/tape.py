@@ -65,13 +65,17 @@ Usage notes for callers
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
+import hashlib
 import heapq
+import io
 import math
 import threading
 from collections import Counter
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
@@ -79,8 +83,10 @@ import casadi
 import numpy as np
 import numpy.typing as npt
 
+from motionspec import __version__
 from motionspec.interval import arith, native
 from motionspec.interval.arith import Array, Interval
+from motionspec.sip.kernels import _digest_file, _fingerprint, _publish, cache_dir
 
 __all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
 
@@ -148,6 +154,32 @@ _BINARY: MappingProxyType[int, Callable[[Array, Array, Array, Array], Interval]]
         }
     )
 )
+
+#: Version of the tape cache's entry layout (:meth:`IntervalFunction.cached`).
+_CACHE_FORMAT = 1
+#: The :class:`native.Program` fields stored as arrays in a cache entry.
+_PROGRAM_ARRAYS = ("code", "param", "const_row", "const_lo", "const_hi", "load_row",
+                   "load_input", "load_nz")
+
+
+@functools.cache
+def _code_digest() -> bytes:
+    """SHA-256 of the modules that turn a function into a tape and a VM program: a cached
+    tape is only used by the code that would build the same one."""
+    here = Path(__file__).parent
+    h = hashlib.sha256()
+    for name in ("tape.py", "native.py", "arith.py", "native.c"):
+        h.update((here / name).read_bytes())
+    return h.digest()
+
+
+def _entry_key(key: str) -> str:
+    """The cache file name of a caller's ``key``: with the format, versions and code."""
+    h = hashlib.sha256(key.encode())
+    h.update(f" {_CACHE_FORMAT} {__version__} {casadi.__version__} ".encode())
+    h.update(_code_digest())
+    return h.hexdigest()[:32]
+
 
 def op_name(code: int) -> str:
     """The ``casadi.OP_*`` name of an operation code (``"OP_<code>"`` if unknown)."""
@@ -276,13 +308,9 @@ class IntervalFunction:
                 f"IntervalFunction needs a casadi SX Function, got {kind}; "
                 "for an MX function pass f.expand()"
             )
-        self._f = f
-        if chunk < 1:
-            raise ValueError(f"chunk must be >= 1, got {chunk}")
-        self._chunk = int(chunk)
-        self._max_work_bytes = int(max_work_bytes)
-        self._batch_elements = int(batch_elements)
-        self._local = threading.local()
+        self._configure(chunk, max_work_bytes, batch_elements, engine)
+        self._f: casadi.Function | None = f
+        self._f_text: str | None = None
         self._nnz_in = tuple(int(f.nnz_in(i)) for i in range(f.n_in()))
         self._numel_in = tuple(int(f.numel_in(i)) for i in range(f.n_in()))
         self._nnz_out = tuple(int(f.nnz_out(i)) for i in range(f.n_out()))
@@ -294,10 +322,9 @@ class IntervalFunction:
         self._find_out = tuple(
             np.asarray(f.sparsity_out(i).find(), dtype=np.intp) for i in range(f.n_out())
         )
-        if engine not in ("auto", "native", "numpy"):
-            raise ValueError(f"engine must be 'auto', 'native' or 'numpy', got {engine!r}")
-        self._engine = engine
+        self._n_instructions = int(f.n_instructions())
         self._compile(f)
+        self._compiled = True
         self._native: native.NativeEngine | None = None
         if engine != "numpy":
             program = native.build_program(
@@ -308,6 +335,167 @@ class IntervalFunction:
                     "implement; use engine='auto' or 'numpy'")
             if program is not None:
                 self._native = native.NativeEngine(program, threads=threads)
+
+    def _configure(self, chunk: int, max_work_bytes: int, batch_elements: int,
+                   engine: str) -> None:
+        """The evaluation options (see the class docstring), checked."""
+        if chunk < 1:
+            raise ValueError(f"chunk must be >= 1, got {chunk}")
+        if engine not in ("auto", "native", "numpy"):
+            raise ValueError(f"engine must be 'auto', 'native' or 'numpy', got {engine!r}")
+        self._chunk = int(chunk)
+        self._max_work_bytes = int(max_work_bytes)
+        self._batch_elements = int(batch_elements)
+        self._engine = engine
+        self._local = threading.local()
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------ disk cache
+
+    @classmethod
+    def cached(
+        cls,
+        key: str,
+        build: Callable[[], casadi.Function],
+        folder: Path | None = None,
+        threads: int | None = None,
+    ) -> IntervalFunction:
+        """``IntervalFunction(build(), threads=threads)``, from the disk cache when it holds
+        this ``key``'s tape intact, else built now and stored (best effort).
+
+        ``key`` must name the function's graph exactly (the caller hashes what ``build``
+        builds from, e.g. a serialized parent graph and which derivative): this adds the
+        tape format, the motionspec and CasADi versions and the source of the compiler
+        modules. What is stored is what :func:`native.build_program` made of ``build()``
+        (the VM program, the input/output layout, the serialized function); a loaded tape
+        runs exactly that program. Entries are published atomically with a size + SHA-256
+        sidecar and checked, then checked for structure, before use: a missing, truncated,
+        corrupt or malformed entry is rebuilt, never trusted. An unwritable cache only
+        means building in memory. Tapes the VM cannot run are not cached (the numpy engine
+        needs the whole compilation anyway). The numpy engine, :meth:`trace` and
+        :attr:`function` compile or deserialize on first use.
+
+        Args:
+            key: hex digest naming the graph of ``build()`` (file name safe).
+            build: the SX function, called only on a cache miss.
+            folder: cache folder (default ``motionspec.sip.kernels.cache_dir() / "tapes"``).
+            threads: as for the constructor.
+        """
+        path = (folder if folder is not None else cache_dir() / "tapes") / (
+            f"{_entry_key(key)}.npz")
+        loaded = cls._load(path, threads)
+        if loaded is not None:
+            return loaded
+        fun = cls(build(), threads=threads)
+        if fun._native is not None:
+            # Best effort: an unwritable cache only means building again next process.
+            with contextlib.suppress(OSError):
+                path.parent.mkdir(parents=True, exist_ok=True)
+                data = fun._entry()
+                _publish(data, path)
+                _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(path))
+        return fun
+
+    def _entry(self) -> bytes:
+        """This tape as a cache entry: an ``.npz`` of plain arrays (no pickles)."""
+        assert self._native is not None
+        program = self._native.program
+        arrays: dict[str, np.ndarray] = {
+            "format": np.asarray([_CACHE_FORMAT], dtype=np.int64),
+            "function": np.frombuffer(self.function.serialize().encode("ascii"),
+                                      dtype=np.uint8),
+            "n_instructions": np.asarray([self._n_instructions], dtype=np.int64),
+            "nnz_in": np.asarray(self._nnz_in, dtype=np.int64),
+            "numel_in": np.asarray(self._numel_in, dtype=np.int64),
+            "nnz_out": np.asarray(self._nnz_out, dtype=np.int64),
+            "numel_out": np.asarray(self._numel_out, dtype=np.int64),
+            "n_rows": np.asarray([program.n_rows], dtype=np.int64),
+            "n_out_rows": np.asarray([program.n_out_rows], dtype=np.int64),
+        }
+        for name in _PROGRAM_ARRAYS:
+            arrays[f"program_{name}"] = getattr(program, name)
+        for i, find in enumerate(self._find_in):
+            arrays[f"find_in_{i}"] = find
+        for i, find in enumerate(self._find_out):
+            arrays[f"find_out_{i}"] = find
+        out = io.BytesIO()
+        np.savez(out, **arrays)
+        return out.getvalue()
+
+    @classmethod
+    def _load(cls, path: Path, threads: int | None) -> IntervalFunction | None:
+        """The tape stored at ``path`` if it is intact and well formed, else None."""
+        try:
+            recorded = _digest_file(path).read_text(encoding="ascii").split()
+            data = path.read_bytes()
+        except (OSError, UnicodeDecodeError):
+            return None
+        # the bytes checked are the bytes parsed: a concurrent writer cannot slip in between
+        if _fingerprint(data).split() != recorded:
+            return None
+        try:
+            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+                arrays = {name: npz[name] for name in npz.files}
+            return cls._from_arrays(arrays, threads)
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+            return None
+
+    @classmethod
+    def _from_arrays(cls, a: dict[str, np.ndarray], threads: int | None) -> IntervalFunction:
+        """Rebuild a tape from :meth:`_entry`'s arrays; ValueError if they are malformed."""
+        def ints(name: str) -> tuple[int, ...]:
+            arr = a[name]
+            if arr.dtype != np.int64 or arr.ndim != 1 or (arr < 0).any():
+                raise ValueError(f"cache entry: bad {name}")
+            return tuple(int(v) for v in arr)
+
+        if ints("format") != (_CACHE_FORMAT,):
+            raise ValueError("cache entry: another format")
+        nnz_in, numel_in = ints("nnz_in"), ints("numel_in")
+        nnz_out, numel_out = ints("nnz_out"), ints("numel_out")
+        if len(nnz_in) != len(numel_in) or len(nnz_out) != len(numel_out):
+            raise ValueError("cache entry: inconsistent signature")
+        finds = []
+        for kind, nnz, numel in (("in", nnz_in, numel_in), ("out", nnz_out, numel_out)):
+            found = []
+            for i, (k, m) in enumerate(zip(nnz, numel, strict=True)):
+                find = a[f"find_{kind}_{i}"].astype(np.intp, casting="same_kind")
+                if find.shape != (k,) or (find < 0).any() or (find >= m).any():
+                    raise ValueError(f"cache entry: bad find_{kind}_{i}")
+                found.append(find)
+            finds.append(tuple(found))
+        program = native.Program(
+            **{name: a[f"program_{name}"] for name in _PROGRAM_ARRAYS},
+            n_rows=ints("n_rows")[0], n_out_rows=ints("n_out_rows")[0])
+        if not native.valid_program(program, nnz_in, sum(nnz_out)):
+            raise ValueError("cache entry: malformed program")
+        text = a["function"]
+        if text.dtype != np.uint8 or text.ndim != 1:
+            raise ValueError("cache entry: bad function")
+        fun = cls.__new__(cls)
+        fun._configure(1024, 32 * 2**20, 2**15, "auto")
+        fun._f = None
+        fun._f_text = text.tobytes().decode("ascii")
+        fun._nnz_in, fun._numel_in = nnz_in, numel_in
+        fun._nnz_out, fun._numel_out = nnz_out, numel_out
+        fun._find_in, fun._find_out = finds
+        fun._n_instructions = ints("n_instructions")[0]
+        fun._compiled = False
+        fun._native = native.NativeEngine(program, threads=threads)
+        return fun
+
+    def _ensure_compiled(self) -> None:
+        """The numpy engine's plan, compiled on first use by a tape loaded from the cache."""
+        with self._lock:
+            if not self._compiled:
+                self._compile(self._function_locked())
+                self._compiled = True
+
+    def _function_locked(self) -> casadi.Function:
+        if self._f is None:
+            assert self._f_text is not None
+            self._f = casadi.Function.deserialize(self._f_text)
+        return self._f
 
     # ------------------------------------------------------------------ compilation
 
@@ -381,7 +569,6 @@ class IntervalFunction:
             self._chunk = max(1, min(chunk, self._max_work_bytes // per_box))
         self._full_plan: _Plan | None = None  # one row per value, for trace(); built on demand
         self._op_counts = counts
-        self._n_instructions = int(f.n_instructions())
 
     def _layout(self, reuse: bool) -> _Plan:
         """Assign work rows to the values and build the per-call plan.
@@ -525,19 +712,23 @@ class IntervalFunction:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         del state["_local"]  # per-thread work arrays: not state, and not picklable
+        del state["_lock"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._local = threading.local()
+        self._lock = threading.Lock()
         # the compiled VM is loaded (or built) by the receiving process at its first call
 
     # ------------------------------------------------------------------ properties
 
     @property
     def function(self) -> casadi.Function:
-        """The CasADi function this was compiled from."""
-        return self._f
+        """The CasADi function this was compiled from (deserialized on first use by a tape
+        loaded from the cache)."""
+        with self._lock:
+            return self._function_locked()
 
     @property
     def n_in(self) -> int:
@@ -557,11 +748,13 @@ class IntervalFunction:
     @property
     def n_batches(self) -> int:
         """Number of numpy operation batches per call (groups of same-level instructions)."""
+        self._ensure_compiled()
         return len(self._plan.groups)
 
     @property
     def n_work_rows(self) -> int:
         """Rows of the work arrays: the most tape values alive at once (rows are recycled)."""
+        self._ensure_compiled()
         return self._plan.n_rows
 
     @property
@@ -583,17 +776,20 @@ class IntervalFunction:
 
     @property
     def chunk(self) -> int:
-        """Boxes evaluated together (as asked, or fewer to fit ``max_work_bytes``)."""
+        """Boxes evaluated together by the numpy engine (as asked, or fewer to fit
+        ``max_work_bytes``)."""
+        self._ensure_compiled()
         return self._chunk
 
     @property
     def op_counts(self) -> dict[str, int]:
         """How many instructions of each ``casadi.OP_*`` kind the tape has."""
+        self._ensure_compiled()
         return dict(self._op_counts)
 
     def __repr__(self) -> str:
         return (
-            f"IntervalFunction({self._f.name()!r}, n_in={self.n_in}, n_out={self.n_out}, "
+            f"IntervalFunction({self.function.name()!r}, n_in={self.n_in}, n_out={self.n_out}, "
             f"instructions={self.n_instructions}, batches={self.n_batches})"
         )
 
@@ -630,6 +826,7 @@ class IntervalFunction:
         finding which instruction widens an enclosure, and for checking each operation
         against an oracle."""
         ins_lo, ins_hi, n = self._prepare(lo, hi, dense=True)
+        self._ensure_compiled()
         if self._full_plan is None:
             self._full_plan = self._layout(reuse=False)
         plan = self._full_plan
@@ -639,7 +836,7 @@ class IntervalFunction:
         for vid, v in enumerate(self._values):
             r = plan.row[vid]
             args = tuple((w_lo[plan.row[a]], w_hi[plan.row[a]]) for a in v.operands)
-            name = op_name(int(self._f.instruction_id(v.instruction)))
+            name = op_name(int(self.function.instruction_id(v.instruction)))
             steps.append(TraceStep(v.instruction, name, args, (w_lo[r], w_hi[r])))
         return steps
 
@@ -715,6 +912,7 @@ class IntervalFunction:
         self, ins_lo: list[Array], ins_hi: list[Array], n: int
     ) -> tuple[list[Array], list[Array]]:
         """Output nonzeros (nnz, n) per output on the numpy engine, poison resolved."""
+        self._ensure_compiled()
         outs_lo = [np.zeros((m, n)) for m in self._nnz_out]
         outs_hi = [np.zeros((m, n)) for m in self._nnz_out]
         plan = self._plan
