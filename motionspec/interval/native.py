@@ -56,7 +56,7 @@ import numpy as np
 import numpy.typing as npt
 
 from motionspec.interval import arith
-from motionspec.sip.kernels import _digest_file, _fingerprint, _intact, _publish, cache_dir
+from motionspec.sip.kernels import _intact, _store, cache_dir
 
 __all__ = ["CFLAGS", "NativeEngine", "Program", "build_program", "library", "valid_program"]
 
@@ -161,8 +161,7 @@ def library() -> ctypes.CDLL | None:
             with contextlib.suppress(OSError):
                 target.parent.mkdir(parents=True, exist_ok=True)
                 data = built.read_bytes()
-                _publish(data, target)
-                _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(target))
+                _store(data, target)
         return lib
 
 

@@ -86,7 +86,7 @@ import numpy.typing as npt
 from motionspec import __version__
 from motionspec.interval import arith, native
 from motionspec.interval.arith import Array, Interval
-from motionspec.sip.kernels import _digest_file, _fingerprint, _publish, cache_dir
+from motionspec.sip.kernels import _digest_file, _fingerprint, _store, cache_dir
 
 __all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
 
@@ -392,8 +392,7 @@ class IntervalFunction:
             with contextlib.suppress(OSError):
                 path.parent.mkdir(parents=True, exist_ok=True)
                 data = fun._entry()
-                _publish(data, path)
-                _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(path))
+                _store(data, path)
         return fun
 
     def _entry(self) -> bytes:

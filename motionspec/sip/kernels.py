@@ -245,8 +245,7 @@ def _store(data: bytes, library: Path) -> None:
     """Publish a library, then its digest: a reader that finds a library without a matching
     digest rebuilds it rather than trusting it."""
     _publish(data, library)
-    digest = f"{len(data)} {hashlib.sha256(data).hexdigest()}\n"
-    _publish(digest.encode("ascii"), _digest_file(library))
+    _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(library))
 
 
 def _lock_file(library: Path) -> Path:
