@@ -859,11 +859,16 @@ class Atlas:
             # its rows in stacking order, box by box, so each box's rows are a contiguous
             # run: one argmin per run (a per-row loop cost ~0.3 ms of the 1 ms budget, as
             # hundreds of rows hold a target where the boxes' enclosures overlap).
+            # Vectorised, as a Python loop over rows costs ~1 ms with 80 boxes (~10,000
+            # rows a cell): each run's minimum, then the first row of the run that has it.
             d = _squared_distance(mid[:, inside], unit)
-            boxes = owner[inside].tolist()
-            starts = [i for i in range(len(boxes)) if i == 0 or boxes[i] != boxes[i - 1]]
-            for a, b in zip(starts, [*starts[1:], len(boxes)], strict=True):
-                first[boxes[a]] = int(local[inside[a + int(np.argmin(d[a:b]))]])
+            boxes = owner[inside]
+            starts = np.flatnonzero(np.r_[True, boxes[1:] != boxes[:-1]])
+            lowest = np.minimum.reduceat(d, starts)
+            at = np.flatnonzero(d == np.repeat(lowest, np.diff(np.r_[starts, len(d)])))
+            rows = at[np.searchsorted(at, starts)]
+            first.update(zip(boxes[starts].tolist(), local[inside[rows]].tolist(),
+                             strict=True))
         for k in self._no_reach:
             if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1]):
                 first[k] = None
