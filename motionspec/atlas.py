@@ -385,19 +385,15 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     inside = np.all((at >= 0) & (at < np.array(index.shape)), axis=2)
     hit = np.where(inside, index[tuple(np.clip(at, 0, np.array(index.shape) - 1).T)].T, -1)
     expected = state.covered_by >= 0  # covered, or expected to be by this round's picks
-    free = np.ones(len(open_), dtype=bool)
-    picks: list[int] = []
+    picks: list[int] = []  # positions in open_
     for _ in range(min(count, len(open_))):
         gain = np.where((hit >= 0) & ~expected[np.maximum(hit, 0)], weights, 0.0).sum(axis=1)
         # Most expected gain first, then nearest to a covered target, then grid order.
         order = np.lexsort((np.asarray(open_), near, -gain))
-        k = int(next(k for k in order if free[k]))
-        free[k] = False
-        picks.append(open_[k])
-        likely = hit[k][(hit[k] >= 0) & (weights >= 0.5)]
-        expected[likely] = True
-    where = {i: k for k, i in enumerate(open_)}
-    return [(i, int(state.covered_by[covered[nearest[where[i]]]])) for i in picks]
+        k = int(next(k for k in order if k not in picks))
+        picks.append(k)
+        expected[hit[k][(hit[k] >= 0) & (weights >= 0.5)]] = True
+    return [(open_[k], int(state.covered_by[covered[nearest[k]]])) for k in picks]
 
 
 def _lattice(unit: np.ndarray) -> np.ndarray:
@@ -405,7 +401,7 @@ def _lattice(unit: np.ndarray) -> np.ndarray:
     coords = np.zeros(unit.shape, dtype=int)
     for d in range(unit.shape[1]):
         n = len(np.unique(unit[:, d]))
-        coords[:, d] = np.rint(unit[:, d] * max(n - 1, 1)).astype(int) if n > 1 else 0
+        coords[:, d] = np.rint(unit[:, d] * (n - 1)).astype(int) if n > 1 else 0
     return coords
 
 
@@ -857,10 +853,8 @@ class Atlas:
             # Each box's row whose enclosure's centre is nearest the targets (normalised;
             # of equally near ones, the first) is its sub-box to start from. A cell lists
             # its rows in stacking order, box by box, so each box's rows are a contiguous
-            # run: one argmin per run (a per-row loop cost ~0.3 ms of the 1 ms budget, as
-            # hundreds of rows hold a target where the boxes' enclosures overlap).
-            # Vectorised, as a Python loop over rows costs ~1 ms with 80 boxes (~10,000
-            # rows a cell): each run's minimum, then the first row of the run that has it.
+            # run: each run's minimum, then the first row of the run that has it, without a
+            # Python loop over the rows (~1 ms with 80 boxes, ~10,000 rows a cell).
             d = _squared_distance(mid[:, inside], unit)
             boxes = owner[inside]
             starts = np.flatnonzero(np.r_[True, boxes[1:] != boxes[:-1]])

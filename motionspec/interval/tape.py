@@ -86,7 +86,7 @@ import numpy.typing as npt
 from motionspec import __version__
 from motionspec.interval import arith, native
 from motionspec.interval.arith import Array, Interval
-from motionspec.sip.kernels import _digest_file, _fingerprint, _store, cache_dir
+from motionspec.sip.kernels import _read_intact, _store, cache_dir
 
 __all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
 
@@ -424,13 +424,8 @@ class IntervalFunction:
     @classmethod
     def _load(cls, path: Path, threads: int | None) -> IntervalFunction | None:
         """The tape stored at ``path`` if it is intact and well formed, else None."""
-        try:
-            recorded = _digest_file(path).read_text(encoding="ascii").split()
-            data = path.read_bytes()
-        except (OSError, UnicodeDecodeError):
-            return None
-        # the bytes checked are the bytes parsed: a concurrent writer cannot slip in between
-        if _fingerprint(data).split() != recorded:
+        data = _read_intact(path)
+        if data is None:
             return None
         try:
             with np.load(io.BytesIO(data), allow_pickle=False) as npz:

@@ -161,16 +161,23 @@ def _intact(library: Path) -> bool:
     A truncated library would be mapped by dlopen and kill the process with SIGBUS on first
     use, and an empty one makes CasADi raise: neither may reach :func:`ca.external`.
     """
+    return _read_intact(library) is not None
+
+
+def _read_intact(path: Path) -> bytes | None:
+    """The bytes of ``path`` if it is a regular file whose size and hash are the ones
+    recorded beside it, else None: the bytes checked are the bytes returned, so a caller
+    that parses them cannot see a concurrent writer's file."""
     try:
-        if not library.is_file():
-            return False
-        recorded = _digest_file(library).read_text(encoding="ascii").split()
-        size = library.stat().st_size
-        if len(recorded) != 2 or recorded[0] != str(size):
-            return False  # cheap check first: no hashing of a file of the wrong size
-        return _fingerprint(library.read_bytes()).split() == recorded
+        if not path.is_file():
+            return None
+        recorded = _digest_file(path).read_text(encoding="ascii").split()
+        if len(recorded) != 2 or recorded[0] != str(path.stat().st_size):
+            return None  # cheap check first: no hashing of a file of the wrong size
+        data = path.read_bytes()
+        return data if _fingerprint(data).split() == recorded else None
     except (OSError, UnicodeDecodeError):
-        return False
+        return None
 
 
 def _writable(folder: Path) -> str | None:
