@@ -75,10 +75,6 @@ GRID_POINTS = {1: 101, 2: 31, 3: 10}
 #: defaults are 500 and 2^12: the atlas needs only an index, and reach runs once per box).
 REACH_SAMPLES = 200
 REACH_SPLITS = 10
-#: Cells of the index over the sub-boxes' outer enclosures that ``Atlas.solve`` tests a
-#: target against (about this many in all, split evenly over the ranges): testing every
-#: sub-box of every box (2^10 each) would cost ~0.1 ms per box on a loaded 2-core machine.
-INDEX_CELLS = 4096
 #: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
 RETRIES = 2
 
@@ -116,6 +112,27 @@ def grid_targets(ranges: Sequence[TargetRange], points: Sequence[int]) -> np.nda
             for r, n in zip(ranges, points, strict=True)]
     mesh = np.meshgrid(*axes, indexing="ij")
     return np.stack([m.ravel() for m in mesh], axis=1)
+
+
+def grid_cells(points: Sequence[int]) -> np.ndarray:
+    """The grid's cells (first range slowest), each row the grid indices of its corners:
+    ``2^d`` of them, ``d`` the ranges with more than one point."""
+    shape = [max(n - 1, 1) for n in points]
+    base = np.stack(np.meshgrid(*(np.arange(s) for s in shape), indexing="ij"),
+                    axis=-1).reshape(-1, len(points))
+    offsets = itertools.product(*((0, 1) if n > 1 else (0,) for n in points))
+    return np.stack([np.ravel_multi_index((base + np.array(o)).T, tuple(points))
+                     for o in offsets], axis=1)
+
+
+def cell_of(unit: Sequence[float], points: Sequence[int]) -> int:
+    """The grid cell holding a target (normalised: 0 .. 1 over each range; clipped), in
+    :func:`grid_cells`' order."""
+    cell = 0
+    for u, n in zip(unit, points, strict=True):
+        cells = max(n - 1, 1)
+        cell = cell * cells + min(max(math.floor(u * (n - 1)), 0), cells - 1)
+    return cell
 
 
 def default_points(ranges: Sequence[TargetRange]) -> list[int]:
@@ -310,14 +327,20 @@ class _State:
     """What the build knows: the boxes, the failed seeds and who covers which grid target."""
 
     grid: np.ndarray
+    cells: np.ndarray  # grid_cells: each cell's corners (grid indices)
     boxes: list[dict[str, Any]] = field(default_factory=list)
     failed: list[dict[str, Any]] = field(default_factory=list)
     tried: set[int] = field(default_factory=set)  # grid indices already seeded
     covered_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     seeds: list[int] = field(default_factory=list)  # grid index of each box's seed
+    # Per cell, the most of its corners one box re-plans: a cell is *whole* when one box
+    # re-plans all of them. Targets inside a cell whose corners only different boxes
+    # re-plan are where re-planning fails between covered grid targets.
+    best: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     def __post_init__(self) -> None:
         self.covered_by = np.full(len(self.grid), -1, dtype=int)
+        self.best = np.zeros(len(self.cells), dtype=int)
 
     def add(self, record: dict[str, Any]) -> None:
         if record["status"] != "box":
@@ -329,10 +352,18 @@ class _State:
         for i in record["covered"]:
             if self.covered_by[i] < 0:
                 self.covered_by[i] = len(self.boxes) - 1
+        mine = np.zeros(len(self.grid), dtype=bool)
+        mine[np.asarray(record["covered"], dtype=int)] = True
+        self.best = np.maximum(self.best, mine[self.cells].sum(axis=1))
 
     @property
     def share(self) -> float:
         return float(np.mean(self.covered_by >= 0)) if len(self.grid) else 0.0
+
+    @property
+    def whole(self) -> np.ndarray:
+        """Per cell: one box re-plans every corner."""
+        return self.best == self.cells.shape[1]
 
 
 def _spread(order: Sequence[int], unit: np.ndarray, count: int, spacing: float) -> list[int]:
@@ -362,10 +393,15 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     shifted there), ties broken by the distance to a covered target; each pick's expected
     targets count as covered for the next pick of the round. Each is warm-started from the
     box covering its nearest covered neighbour.
+
+    Once no untried uncovered target is left, :func:`_split_seeds` picks seeds where cells
+    are not whole.
     """
     open_ = [i for i in range(len(unit)) if state.covered_by[i] < 0 and i not in state.tried]
-    if not open_ or count <= 0:
+    if count <= 0:
         return []
+    if not open_:
+        return _split_seeds(state, count)
     covered = np.flatnonzero(state.covered_by >= 0)
     if not len(covered):
         anchors = [*state.tried, first]
@@ -394,6 +430,28 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
         picks.append(k)
         expected[hit[k][(hit[k] >= 0) & (weights >= 0.5)]] = True
     return [(open_[k], int(state.covered_by[covered[nearest[k]]])) for k in picks]
+
+
+def _split_seeds(state: _State, count: int) -> list[tuple[int, int | None]]:
+    """Seeds at the untried corners of cells that are not whole, greedily: the corner whose
+    cells miss the most corners (share of each cell's corners that its best box does not
+    re-plan, summed) first; a pick's cells count as whole for the next pick of the round.
+    Each is warm-started from the box covering it. The misses of re-planning between
+    grid targets lie in such cells (measured: all 22 misses of 1,000 uniform targets on
+    the kick's 80-box atlas, where every grid target was covered)."""
+    missing = 1.0 - state.best / state.cells.shape[1]
+    picks: list[int] = []
+    for _ in range(count):
+        weight = np.zeros(len(state.grid))
+        np.add.at(weight, state.cells, missing[:, None])
+        weight[list(state.tried | set(picks))] = 0.0
+        if not weight.max() > 0:
+            break
+        i = int(np.argmax(weight))  # of equal weights, the first in grid order
+        picks.append(i)
+        missing[np.any(state.cells == i, axis=1)] = 0.0
+    return [(i, int(state.covered_by[i]) if state.covered_by[i] >= 0 else None)
+            for i in picks]
 
 
 def _lattice(unit: np.ndarray) -> np.ndarray:
@@ -464,7 +522,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     names = [r.name for r in ranges]
     own = np.array([min(max(task.targets[r.name], r.lower), r.upper) for r in ranges])
     first = int(np.argmin(np.max(np.abs(unit - _normalise(own[None], ranges)), axis=1)))
-    state = _State(grid)
+    state = _State(grid, grid_cells(points))
     batch = batch or workers
     rounds = 0
     cluster_name = scheduler or f"LocalCluster({workers} workers)"
@@ -587,9 +645,12 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
             "share": state.share,
             "covered": int(np.sum(state.covered_by >= 0)),
             "grid_targets": len(state.grid),
+            "cells": len(state.cells),
+            "whole_cells": int(np.sum(state.whole)),
             "meaning": "share of the grid targets over the ranges that some box's "
                        "Replanner (its certificate replayed) re-planned successfully: "
-                       "every such motion is certified by its box",
+                       "every such motion is certified by its box; a whole cell of the "
+                       "grid has every corner re-planned by one box",
         },
         "holes": holes.tolist(),
         "build": build,
@@ -645,12 +706,15 @@ class Atlas:
 
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
-    and kept. When the other targets are the task's, a box is tried only if some sub-box of
-    its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets,
-    found through a grid of cells over the enclosures (a box without a reach file: if its
-    outer hull holds the targets); when other targets change, every box is tried. The boxes
-    come nearest first: by distance from the targets to the box's covered grid targets and
-    re-plannable samples (:meth:`solve` says from where each is solved).
+    and kept. When the other targets are the task's, the boxes come in two groups: first
+    those that re-planned corners of the grid cell holding the targets, most corners first
+    (a box that re-planned all of a cell's corners re-plans ~99 % of the targets inside:
+    measured on the kick's atlas), then the others nearest first; a box is tried only if
+    some sub-box of its reach file has a guaranteed outer enclosure (:func:`_outer`) holding
+    the targets (a box without a reach file: its outer hull). When other targets change,
+    every box is tried, nearest first. "Nearest" is the distance from the targets to the
+    box's covered grid targets and re-plannable samples (:meth:`solve` says from where each
+    is solved).
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -664,108 +728,90 @@ class Atlas:
         self.default_targets: dict[str, float] = dict(task.targets)
         self._other_defaults = [(n, v) for n, v in self.default_targets.items()
                                 if n not in self.names]
-        self.grid = grid_targets(self.ranges, [r["points"] for r in doc["ranges"]])
+        self.points = [int(r["points"]) for r in doc["ranges"]]
+        self.grid = grid_targets(self.ranges, self.points)
         self.boxes = doc["boxes"]
         self.hulls = [(np.asarray(b["outer_hull"]["lower"]),
                        np.asarray(b["outer_hull"]["upper"])) for b in self.boxes]
-        covered = np.zeros(len(self.grid), dtype=bool)
+        self._norm_lo = np.array([r.lower for r in self.ranges])
+        self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
+                                    for r in self.ranges])
+        mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
         # Per box, the normalised points that order the boxes (covered grid targets and
-        # re-plannable samples) and its reach file's sub-boxes: their outer enclosures,
-        # stacked over every box (one vectorised test per solve), and their centres in X.
+        # re-plannable samples), and its reach file's sub-boxes: their outer enclosures and
+        # enclosure centres by column (tests combine whole columns: numpy reduces a
+        # (rows, 2) array along its short axis slowly), and their centres in X.
         points: list[np.ndarray] = []
-        sub_lo, sub_hi, sub_owner = [], [], []
-        self._sub_centres: list[np.ndarray | None] = []
-        self._sub_rows: list[int] = []  # first stacked row of each box's sub-boxes
+        self._subs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
         for k, b in enumerate(self.boxes):
             idx = np.asarray(b["covered"], dtype=int)
             if idx.size and (idx.min() < 0 or idx.max() >= len(self.grid)):
                 raise SpecError(Origin(str(folder / "atlas.json"), None,
                                        f"boxes[{k}].covered"), "indexes outside the grid",
                                 "rebuild it with motionspec atlas")
-            covered[idx] = True
+            mask[k, idx] = True
             reach_doc = self._reach_doc(b)
             samples = np.zeros((0, len(self.names)))
-            self._sub_rows.append(sum(len(a) for a in sub_lo))
             if reach_doc is None:
-                self._sub_centres.append(None)
+                self._subs.append(None)
             else:
                 samples = np.asarray(reach_doc["replannable"]["samples"],
                                      dtype=float).reshape(-1, len(self.names))
                 lo, hi = _outer(reach_doc)
-                sub_lo.append(lo)
-                sub_hi.append(hi)
-                sub_owner.append(np.full(len(lo), k, dtype=int))
                 sub = reach_doc["sub_boxes"]
-                self._sub_centres.append(0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
-                                                + np.asarray(sub["parameters_upper"],
-                                                             dtype=float)))
-            points.append(_normalise(np.vstack([self.grid[idx], samples]),
-                                           self.ranges))
-        self.covered = self.grid[covered]
+                centres = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
+                                 + np.asarray(sub["parameters_upper"], dtype=float))
+                mid = _normalise(0.5 * (lo + hi), self.ranges)
+                self._subs.append((lo.T.copy(), hi.T.copy(), mid.T.copy(), centres))
+            points.append(_normalise(np.vstack([self.grid[idx], samples]), self.ranges))
+        self.covered = self.grid[mask.any(axis=0)]
         # Every box's points stacked, each box's a contiguous block, so that one
         # np.minimum.reduceat gives each box's distance; a box without points gets one at
         # infinity (reduceat needs non-empty blocks), which makes it last.
         blocks = [pts if len(pts) else np.full((1, len(self.names)), np.inf)
                   for pts in points]
-        self._all_points = (np.vstack(blocks) if blocks
-                            else np.zeros((0, len(self.names))))
-        self._all_points_t = self._all_points.T.copy()  # by column: see _squared_distance
+        self._all_points_t = (np.vstack(blocks).T.copy() if blocks
+                              else np.zeros((len(self.names), 0)))
         self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
-        width = len(self.names)
-        self._sub_lo = np.vstack(sub_lo) if sub_lo else np.zeros((0, width))
-        self._sub_hi = np.vstack(sub_hi) if sub_hi else np.zeros((0, width))
-        self._sub_owner = np.concatenate(sub_owner) if sub_owner else np.zeros(0, dtype=int)
-        self._sub_mid = _normalise(0.5 * (self._sub_lo + self._sub_hi), self.ranges)
-        self._no_reach = [k for k, c in enumerate(self._sub_centres) if c is None]
-        self._norm_lo = np.array([r.lower for r in self.ranges])
-        self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
-                                    for r in self.ranges])
-        self._index_cells()
+        self._cell_boxes = self._order_cells(mask)
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
 
-    def _index_cells(self) -> None:
-        """A uniform grid of cells over the enclosures' bounding box, each listing the
-        sub-box rows whose enclosure meets it: a target is tested against its cell's rows
-        only. ``floor((v - lo) / width)`` is monotone in ``v``, so a target inside an
-        enclosure falls in a cell between those of the enclosure's corners."""
-        width = len(self.names)
-        self._cell_lo = self._sub_lo.min(axis=0) if len(self._sub_lo) else np.zeros(width)
-        top = self._sub_hi.max(axis=0) if len(self._sub_hi) else np.zeros(width)
-        self._cell_n = max(1, round(INDEX_CELLS ** (1 / max(width, 1))))
-        span = (top - self._cell_lo) / self._cell_n
-        self._cell_w = np.where(span > 0, span, 1.0)
-        first = self._cell_of(self._sub_lo)
-        last = self._cell_of(self._sub_hi)
-        strides = self._cell_n ** np.arange(width)
-        cells: list[list[int]] = [[] for _ in range(self._cell_n ** width)]
-        for row, (a, b) in enumerate(zip(first.tolist(), last.tolist(), strict=True)):
-            for cell in itertools.product(*(range(i, j + 1) for i, j in zip(a, b, strict=True))):
-                cells[int(np.dot(cell, strides))].append(row)
-        self._cell_strides = strides.tolist()
-        # Per cell, its rows' enclosures, enclosure centres (normalised), boxes and sub-box
-        # rows in their reach files, contiguous: a query indexes nothing but its cell.
-        local = np.arange(len(self._sub_owner)) - np.asarray(self._sub_rows, dtype=int)[
-            self._sub_owner] if len(self._sub_owner) else np.zeros(0, dtype=int)
-        # Stored by column (one contiguous array per target name): the tests below combine
-        # whole columns, as numpy reduces a (rows, 2) array along its short axis slowly.
-        self._cells = [(self._sub_lo[c].T.copy(), self._sub_hi[c].T.copy(),
-                        self._sub_mid[c].T.copy(), self._sub_owner[c], local[c])
-                       for c in (np.asarray(rows, dtype=int) for rows in cells)]
+    def _order_cells(self, mask: np.ndarray) -> list[list[int]]:
+        """Per grid cell (:func:`grid_cells`), the boxes that re-planned some of its
+        corners: most corners first, then nearest to the cell's centre, then box order."""
+        cells = grid_cells(self.points)
+        if not len(self.boxes):
+            return [[] for _ in cells]
+        corners = mask[:, cells].sum(axis=2)  # (boxes, cells)
+        centres = _normalise(self.grid[cells].mean(axis=1), self.ranges)
+        dist = np.stack([np.minimum.reduceat(_squared_distance(self._all_points_t, c),
+                                             self._point_starts) for c in centres], axis=1)
+        order = []
+        for c in range(len(cells)):
+            boxes = np.flatnonzero(corners[:, c])
+            keys = np.lexsort((boxes, dist[boxes, c], -corners[boxes, c]))
+            order.append(boxes[keys].tolist())
+        return order
 
-    def _cell_of(self, values: np.ndarray) -> np.ndarray:
-        return np.clip(np.floor((values - self._cell_lo) / self._cell_w),
-                       0, self._cell_n - 1).astype(int)
-
-    def _cell_rows(self, point: Sequence[float]) -> tuple[Any, ...]:
-        """The cell holding ``point``: the same float operations as :meth:`_cell_of`, in
-        Python floats (a few numpy calls cost more than the whole test of the cell)."""
-        top = self._cell_n - 1
-        cell = 0
-        for v, lo, w, stride in zip(point, self._cell_lo.tolist(), self._cell_w.tolist(),
-                                    self._cell_strides, strict=True):
-            cell += min(max(math.floor((v - lo) / w), 0), top) * stride
-        return self._cells[cell]
+    def _holding(self, k: int, values: Sequence[float], unit: np.ndarray) -> int | None:
+        """Box ``k``'s sub-box (row of its reach file) whose enclosure holds the targets
+        ``values``, nearest its centre (of equally near ones, the first); -1 when no
+        enclosure holds them (the box re-plans none of them); None for a box without a reach
+        file whose outer hull holds them."""
+        subs = self._subs[k]
+        if subs is None:
+            point = np.asarray(values)
+            inside = np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])
+            return None if inside else -1
+        lo, hi, mid, _ = subs
+        holds = np.ones(lo.shape[1], dtype=bool)
+        for v, lo_v, hi_v in zip(values, lo, hi, strict=True):
+            holds &= (lo_v <= v) & (v <= hi_v)
+        rows = np.flatnonzero(holds)
+        if not rows.size:
+            return -1
+        return int(rows[np.argmin(_squared_distance(mid[:, rows], unit))])
 
     def _reach_doc(self, box: dict[str, Any]) -> dict[str, Any] | None:
         path = self.folder / box["reach_file"]
@@ -828,50 +874,35 @@ class Atlas:
         return full
 
     def order(self, targets: Mapping[str, float]) -> list[int]:
-        """Boxes to try for ``targets``, nearest first (see the class docstring)."""
+        """Boxes to try for ``targets``, in the order :meth:`solve` tries them."""
         return [k for k, _ in self._candidates(self.full_targets(targets))]
 
-    def _candidates(self, full: Mapping[str, float]) -> list[tuple[int, int | None]]:
-        """``(box, sub-box)`` to try for the completed targets ``full``, nearest first; the
-        sub-box (its row in the box's reach file) is the one holding the targets whose
-        enclosure's centre is nearest to them, None when the box has no reach file or the
-        other targets are not the task's (the enclosures are of the task's other targets)."""
+    def _candidates(self, full: Mapping[str, float]) -> Iterator[tuple[int, int | None]]:
+        """``(box, sub-box)`` to try for the completed targets ``full``, in order (see the
+        class docstring), produced lazily: most re-plans succeed in the first. The sub-box
+        (:meth:`_holding`) is None when the box has no reach file or the other targets are
+        not the task's (the enclosures are of the task's other targets)."""
         values = [full[n] for n in self.names]
-        point = np.array(values)
-        unit = (point - self._norm_lo) / self._norm_span
-        if not self.boxes:
-            return []
+        unit = (np.array(values) - self._norm_lo) / self._norm_span
         if any(full[n] != v for n, v in self._other_defaults):
-            return [(k, None) for k in self._nearest_first(list(range(len(self.boxes))), unit)]
-        lo, hi, mid, owner, local = self._cell_rows(values)
-        holds = np.ones(len(owner), dtype=bool)
-        for v, lo_v, hi_v in zip(values, lo, hi, strict=True):
-            holds &= (lo_v <= v) & (v <= hi_v)
-        inside = np.flatnonzero(holds)
-        first: dict[int, int | None] = {}
-        if inside.size:
-            # Each box's row whose enclosure's centre is nearest the targets (normalised;
-            # of equally near ones, the first) is its sub-box to start from. A cell lists
-            # its rows in stacking order, box by box, so each box's rows are a contiguous
-            # run: each run's minimum, then the first row of the run that has it, without a
-            # Python loop over the rows (~1 ms with 80 boxes, ~10,000 rows a cell).
-            d = _squared_distance(mid[:, inside], unit)
-            boxes = owner[inside]
-            starts = np.flatnonzero(np.r_[True, boxes[1:] != boxes[:-1]])
-            lowest = np.minimum.reduceat(d, starts)
-            at = np.flatnonzero(d == np.repeat(lowest, np.diff(np.r_[starts, len(d)])))
-            rows = at[np.searchsorted(at, starts)]
-            first.update(zip(boxes[starts].tolist(), local[inside[rows]].tolist(),
-                             strict=True))
-        for k in self._no_reach:
-            if np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1]):
-                first[k] = None
-        return [(k, first[k]) for k in self._nearest_first(list(first), unit)]
+            yield from ((k, None) for k in self._nearest_first(range(len(self.boxes)), unit))
+            return
+        first = self._cell_boxes[cell_of(unit.tolist(), self.points)] if self.boxes else []
+        for k in first:
+            sub = self._holding(k, values, unit)
+            if sub != -1:
+                yield k, sub
+        taken = set(first)
+        rest = self._nearest_first([k for k in range(len(self.boxes)) if k not in taken], unit)
+        for k in rest:
+            sub = self._holding(k, values, unit)
+            if sub != -1:
+                yield k, sub
 
-    def _nearest_first(self, boxes: list[int], unit: np.ndarray) -> list[int]:
+    def _nearest_first(self, boxes: Sequence[int], unit: np.ndarray) -> list[int]:
         """``boxes`` by distance from the normalised targets ``unit`` to their covered grid
-        targets and re-plannable samples: a covered grid target's own box comes first (with
-        the kick speed held, the boxes' enclosures overlap where only one re-plans)."""
+        targets and re-plannable samples, then box order."""
+        boxes = list(boxes)
         if len(boxes) > 1:
             dist = np.minimum.reduceat(_squared_distance(self._all_points_t, unit),
                                        self._point_starts)
@@ -889,15 +920,15 @@ class Atlas:
         return dict(zip(self.names, self.covered[k].tolist(), strict=True))
 
     def solve(self, targets: Mapping[str, float]) -> AtlasSolution:
-        """Re-plan to ``targets`` from the first box (nearest first) that reaches them;
-        :class:`AtlasUnreachable` (exit 3) naming the nearest covered target otherwise.
+        """Re-plan to ``targets`` from the first box (in the class docstring's order)
+        that reaches them; :class:`AtlasUnreachable` (exit 3) naming the nearest covered
+        target otherwise.
 
         The first box tried is solved from the centre of its sub-box that holds the
         targets (nearer to them than X*: it reaches targets X* does not), then, if that
-        fails, from X* (what the build's coverage was measured from: a covered grid
-        target's box comes first); the others from X* only (a failing SQP from X* gives up
-        sooner: with every equality kept, this took the p99 over all targets from 64 to
-        40 ms)."""
+        fails, from X* (what the build's coverage was measured from); the others from X*
+        only (a failing SQP from X* gives up sooner: with every equality kept, this took
+        the p99 over all targets from 64 to 40 ms)."""
         full = self.full_targets(targets)
         tried = 0
         for k, sub in self._candidates(full):
@@ -905,10 +936,10 @@ class Atlas:
             replanner = self.replanner(k)
             sol = None
             if sub is not None and tried == 1:
-                centres = self._sub_centres[k]
-                assert centres is not None  # a sub-box row only comes from a reach file
+                subs = self._subs[k]
+                assert subs is not None  # a sub-box row only comes from a reach file
                 x0 = replanner.x_star.copy()
-                x0[replanner.index] = centres[sub]
+                x0[replanner.index] = subs[3][sub]
                 sol = replanner.solve(full, x0)
             if sol is None or (not sol.ok and tried == 1):
                 sol = replanner.solve(full)

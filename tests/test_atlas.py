@@ -26,6 +26,7 @@ from motionspec.atlas import (
     AtlasUnreachable,
     TargetRange,
     _State,
+    grid_cells,
     grid_targets,
     next_seeds,
     seed_key,
@@ -71,6 +72,10 @@ def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
     assert doc["coverage"]["covered"] == len(covered)
     assert doc["coverage"]["share"] == pytest.approx(len(covered) / len(grid))
     assert len(doc["holes"]) == len(grid) - len(covered)
+    cells = grid_cells([r["points"] for r in doc["ranges"]])
+    whole = sum(any(set(c.tolist()) <= set(b["covered"]) for b in doc["boxes"]) for c in cells)
+    assert doc["coverage"]["cells"] == len(cells) == 4
+    assert doc["coverage"]["whole_cells"] == whole
     sha = doc["task"]["sha256"]
     for box in doc["boxes"]:
         assert box["key"] == seed_key(sha, box["seed"])
@@ -97,30 +102,92 @@ def test_covered_targets_replan_in_process(built: tuple[Path, dict, str]) -> Non
 
 def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         built: tuple[Path, dict, str]) -> None:
-    """``Atlas.solve``'s cell index over the reach files' sub-box enclosures finds the very
-    boxes a test of every sub-box finds, with a sub-box that holds the target; a target
-    outside every enclosure costs no solve."""
-    folder, _, _ = built
+    """``Atlas.solve`` tries exactly the boxes a test of every sub-box enclosure finds, each
+    once, with a sub-box that holds the target (nearest its centre): first the boxes that
+    re-planned corners of the target's grid cell, most corners first; a target outside
+    every enclosure costs no solve."""
+    from motionspec.atlas import _outer, cell_of, grid_cells
+
+    folder, doc, _ = built
     atlas = Atlas.from_dir(folder)
-    lo, hi = atlas._sub_lo, atlas._sub_hi
+    reach = [_outer(json.loads((folder / b["reach_file"]).read_text())) for b in doc["boxes"]]
+    lo = np.vstack([a for a, _ in reach])
+    hi = np.vstack([b for _, b in reach])
     rng = np.random.default_rng(0)
     span = hi.max(axis=0) - lo.min(axis=0)
     points = np.vstack([lo, hi, 0.5 * (lo + hi),  # enclosures' corners are inside them
                         rng.uniform(lo.min(axis=0) - span, hi.max(axis=0) + span,
                                     size=(200, len(atlas.names)))])
+    cells = grid_cells(atlas.points)
+    covered = [set(b["covered"]) for b in doc["boxes"]]
+    scale = np.array([r["upper"] - r["lower"] for r in doc["ranges"]])
+    low = np.array([r["lower"] for r in doc["ranges"]])
     for point in points:
         full = atlas.full_targets(dict(zip(atlas.names, point.tolist(), strict=True)))
-        every = np.all((lo <= point) & (point <= hi), axis=1)
-        found = atlas._candidates(full)
-        assert {k for k, _ in found} == set(atlas._sub_owner[every].tolist())
+        holding = [np.flatnonzero(np.all((a <= point) & (point <= b), axis=1))
+                   for a, b in reach]
+        found = list(atlas._candidates(full))
+        boxes = [k for k, _ in found]
+        assert sorted(boxes) == [k for k, rows in enumerate(holding) if rows.size]
         for k, sub in found:
-            row = atlas._sub_rows[k] + sub
-            assert every[row] and atlas._sub_owner[row] == k
+            assert sub in holding[k]
+        corners = cells[cell_of(((point - low) / scale).tolist(), atlas.points)]
+        counts = [len(covered[k] & set(corners.tolist())) for k in boxes]
+        first = [c for c in counts if c]
+        assert first == sorted(first, reverse=True) and counts[:len(first)] == first
     outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
     with pytest.raises(AtlasUnreachable, match=r"\(0 of \d+ tried"):
         atlas.solve(outside)
     with pytest.raises(SpecError, match="not a finite number"):
         atlas.solve({atlas.names[0]: float("nan")})
+
+
+def test_grid_cells_and_the_cell_of_a_target() -> None:
+    """Cells list their corners' grid indices (first range slowest, as the grid); a
+    target falls in the cell whose corners bracket it, clipped into the range; a range of
+    one point adds no corner."""
+    from motionspec.atlas import cell_of
+
+    ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 2.0)]
+    points = [3, 5]
+    grid = grid_targets(ranges, points)
+    cells = grid_cells(points)
+    assert cells.shape == (2 * 4, 4)
+    rng = np.random.default_rng(1)
+    for target in rng.uniform([-0.2, -0.2], [1.2, 2.2], size=(200, 2)):
+        unit = np.clip(target / np.array([1.0, 2.0]), 0, 1)
+        corners = grid[cells[cell_of(unit.tolist(), points)]]
+        clipped = np.clip(target, [0.0, 0.0], [1.0, 2.0])
+        assert np.all(corners.min(axis=0) <= clipped) and np.all(clipped <= corners.max(axis=0))
+        assert np.all(corners.max(axis=0) - corners.min(axis=0) == pytest.approx([0.5, 0.5]))
+    assert grid_cells([4, 1]).tolist() == [[0, 1], [1, 2], [2, 3]]
+
+
+def test_seeds_go_where_cells_are_split() -> None:
+    """Once every grid target is covered, seeds go to untried corners of cells no single
+    box re-plans whole, the worst split first; the coverage counts whole cells."""
+    ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
+    grid = grid_targets(ranges, [3, 3])  # index = 3 * ia + ib; cells 0..3
+    state = _State(grid, grid_cells([3, 3]))
+    state.tried.update({0, 8})
+    # Box 0 covers the column a = 0 and a = 0.5; box 1 covers the column a = 1 and the
+    # middle of a = 0.5 (cells 0 and 1 whole through box 0; cells 2 and 3 split).
+    state.add({"status": "box", "covered": [0, 1, 2, 3, 4, 5], "key": "p",
+               "seed": {"a": 0.0, "b": 0.0}})
+    state.add({"status": "box", "covered": [4, 6, 7, 8], "key": "q",
+               "seed": {"a": 1.0, "b": 1.0}})
+    assert state.share == 1.0
+    assert state.whole.tolist() == [True, True, False, False]
+    assert state.best.tolist() == [4, 4, 3, 3]
+    seeds = next_seeds(state, grid, 4, 2)
+    # Corners 4 and 7 touch both split cells (weight 2 x 1/4); 4 is first in grid order;
+    # the pick makes both split cells expected whole, so no second pick.
+    assert seeds == [(4, 0)]
+    state.tried.add(4)
+    assert next_seeds(state, grid, 4, 1) == [(7, 1)]
+    state.add({"status": "box", "covered": [3, 4, 5, 6, 7, 8], "key": "r",
+               "seed": {"a": 1.0, "b": 0.5}})
+    assert state.whole.all() and next_seeds(state, grid, 4, 2) == []
 
 
 def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
@@ -318,7 +385,7 @@ def test_seeds_follow_the_coverage() -> None:
     a round's picks do not count the targets an earlier pick is expected to cover."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
     grid = grid_targets(ranges, [11, 11])  # index = 11 * ia + ib
-    state = _State(grid)
+    state = _State(grid, grid_cells([11, 11]))
     first = 60  # (0.5, 0.5)
     seeds = next_seeds(state, grid, first, 2)
     assert seeds[0] == (first, None) and seeds[1][1] is None
