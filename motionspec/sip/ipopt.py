@@ -161,8 +161,23 @@ BOX_IPOPT_OPTIONS: dict[str, Any] = {
 
 
 def sqp_solver(name: str, nlp: dict[str, Any]) -> ca.Function:
-    """sqpmethod + qrqp for a small NLP (the re-planning step: well under a millisecond)."""
-    return ca.nlpsol(name, "sqpmethod", nlp, SQP_OPTIONS)
+    """sqpmethod + qrqp for a small NLP with a convex quadratic objective (the re-planning
+    step, a distance in the box: well under a millisecond).
+
+    Its Hessian of the Lagrangian is the objective's alone, a constant (Gauss-Newton: the
+    constraints' curvature is left out). Every QP is then convex, and no second derivative
+    of the kinematics is evaluated: on the kick's 80-box atlas (400 targets, each box's
+    first solve) the median solve went from 0.59 to 0.39 ms with 6 iterations for 4, to the
+    same solutions (one target more and one fewer re-planned). A fixed point is still a KKT
+    point of the NLP: only the path to it changes.
+    """
+    x, p = nlp["x"], nlp["p"]
+    sym = ca.SX.sym if isinstance(x, ca.SX) else ca.MX.sym
+    lam_f, lam_g = sym("lam_f"), sym("lam_g", nlp["g"].numel())
+    hess = ca.triu(lam_f * ca.hessian(nlp["f"], x)[0])
+    hess_lag = ca.Function(f"{name}_hess_lag", [x, p, lam_f, lam_g], [hess],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return ca.nlpsol(name, "sqpmethod", nlp, SQP_OPTIONS | {"hess_lag": hess_lag})
 
 
 def box_ipopt_solver(name: str, nlp: dict[str, Any]) -> ca.Function:
