@@ -171,11 +171,13 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
     ``job`` (plain data, so it travels to any worker): ``task`` (path), ``folder`` (the
     atlas DIR), ``key``, ``seed`` ({target: SI value}), ``initial`` (X to warm-start IPOPT
     from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
-    targets), ``grid`` (grid targets, rows), ``equalities`` (those re-planning keeps; None:
+    targets), ``grid`` (grid targets, rows), ``centres`` (the grid cells' centres, rows),
+    ``equalities`` (those re-planning keeps; None:
     all), ``parameters`` (the box's, replacing the task's ``inflate.parameters``; None:
     the task's). A box file already in the folder is reused
-    (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets the
-    box re-plans (``covered``, indices), its X* and its outer hull (:func:`_outer`)."""
+    (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets and
+    cell centres the box re-plans (``covered``, ``centres``: indices), its X* and its outer
+    hull (:func:`_outer`)."""
     from motionspec.inflate import inflate, inflate_spec
     from motionspec.plan import plan
     from motionspec.reach import reach
@@ -218,12 +220,15 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
         atomic_write_text(paths["reach"], text, "reach file")
     reach_doc = json.loads(paths["reach"].read_text())
     grid = np.asarray(job["grid"], dtype=float).reshape(-1, len(names))
-    covered = cover(replanner, names, grid, reach_doc)
+    centres = np.asarray(job["centres"], dtype=float).reshape(-1, len(names))
+    covered = cover(replanner, names, np.vstack([grid, centres]), reach_doc)
     lo, hi = _outer(reach_doc)
     hull = {"lower": lo.min(axis=0).tolist(), "upper": hi.max(axis=0).tolist()}
     return record | {"status": "box", "x": replanner.x_star.tolist(),
                      "delta": float(replanner.doc["inflate"]["delta"]),
-                     "covered": covered, "outer_hull": hull,
+                     "covered": [i for i in covered if i < len(grid)],
+                     "centres": [i - len(grid) for i in covered if i >= len(grid)],
+                     "outer_hull": hull,
                      "seconds": round(time.perf_counter() - start, 3)}
 
 
@@ -327,20 +332,23 @@ class _State:
     """What the build knows: the boxes, the failed seeds and who covers which grid target."""
 
     grid: np.ndarray
-    cells: np.ndarray  # grid_cells: each cell's corners (grid indices)
+    centres: np.ndarray  # the centre of each cell of the grid (grid_cells), as targets
     boxes: list[dict[str, Any]] = field(default_factory=list)
     failed: list[dict[str, Any]] = field(default_factory=list)
-    tried: set[int] = field(default_factory=set)  # grid indices already seeded
+    # Seeded targets: grid indices, and len(grid) + c for the centre of cell c.
+    tried: set[int] = field(default_factory=set)
     covered_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    seeds: list[int] = field(default_factory=list)  # grid index of each box's seed
-    # Per cell, the most of its corners one box re-plans: a cell is *whole* when one box
-    # re-plans all of them. Targets inside a cell whose corners only different boxes
-    # re-plan are where re-planning fails between covered grid targets.
-    best: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    centre_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    seeds: list[int] = field(default_factory=list)  # grid index nearest each box's seed
 
     def __post_init__(self) -> None:
         self.covered_by = np.full(len(self.grid), -1, dtype=int)
-        self.best = np.zeros(len(self.cells), dtype=int)
+        self.centre_by = np.full(len(self.centres), -1, dtype=int)
+
+    @property
+    def targets(self) -> np.ndarray:
+        """The targets a seed index names: the grid's, then the cells' centres."""
+        return np.vstack([self.grid, self.centres.reshape(-1, self.grid.shape[1])])
 
     def add(self, record: dict[str, Any]) -> None:
         if record["status"] != "box":
@@ -349,21 +357,15 @@ class _State:
         self.boxes.append(record)
         seed = np.array(list(record["seed"].values()), dtype=float)
         self.seeds.append(int(np.argmin(np.max(np.abs(self.grid - seed), axis=1))))
-        for i in record["covered"]:
-            if self.covered_by[i] < 0:
-                self.covered_by[i] = len(self.boxes) - 1
-        mine = np.zeros(len(self.grid), dtype=bool)
-        mine[np.asarray(record["covered"], dtype=int)] = True
-        self.best = np.maximum(self.best, mine[self.cells].sum(axis=1))
+        for by, indices in ((self.covered_by, record["covered"]),
+                            (self.centre_by, record.get("centres", ()))):
+            for i in indices:
+                if by[i] < 0:
+                    by[i] = len(self.boxes) - 1
 
     @property
     def share(self) -> float:
         return float(np.mean(self.covered_by >= 0)) if len(self.grid) else 0.0
-
-    @property
-    def whole(self) -> np.ndarray:
-        """Per cell: one box re-plans every corner."""
-        return self.best == self.cells.shape[1]
 
 
 def _spread(order: Sequence[int], unit: np.ndarray, count: int, spacing: float) -> list[int]:
@@ -394,14 +396,17 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     targets count as covered for the next pick of the round. Each is warm-started from the
     box covering its nearest covered neighbour.
 
-    Once no untried uncovered target is left, :func:`_split_seeds` picks seeds where cells
-    are not whole.
+    ``unit`` holds the normalised grid targets, then the cells' centres
+    (:attr:`_State.targets`). Once no untried uncovered grid target is left,
+    :func:`_centre_seeds` picks seeds at centres of cells that no box re-plans.
     """
-    open_ = [i for i in range(len(unit)) if state.covered_by[i] < 0 and i not in state.tried]
+    n = len(state.grid)
+    open_ = [i for i in range(n) if state.covered_by[i] < 0 and i not in state.tried]
     if count <= 0:
         return []
     if not open_:
-        return _split_seeds(state, count)
+        return _centre_seeds(state, unit, count)
+    unit = unit[:n]
     covered = np.flatnonzero(state.covered_by >= 0)
     if not len(covered):
         anchors = [*state.tried, first]
@@ -432,26 +437,27 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     return [(open_[k], int(state.covered_by[covered[nearest[k]]])) for k in picks]
 
 
-def _split_seeds(state: _State, count: int) -> list[tuple[int, int | None]]:
-    """Seeds at the untried corners of cells that are not whole, greedily: the corner whose
-    cells miss the most corners (share of each cell's corners that its best box does not
-    re-plan, summed) first; a pick's cells count as whole for the next pick of the round.
-    Each is warm-started from the box covering it. The misses of re-planning between
-    grid targets lie in such cells (measured: all 22 misses of 1,000 uniform targets on
-    the kick's 80-box atlas, where every grid target was covered)."""
-    missing = 1.0 - state.best / state.cells.shape[1]
-    picks: list[int] = []
-    for _ in range(count):
-        weight = np.zeros(len(state.grid))
-        np.add.at(weight, state.cells, missing[:, None])
-        weight[list(state.tried | set(picks))] = 0.0
-        if not weight.max() > 0:
-            break
-        i = int(np.argmax(weight))  # of equal weights, the first in grid order
-        picks.append(i)
-        missing[np.any(state.cells == i, axis=1)] = 0.0
-    return [(i, int(state.covered_by[i]) if state.covered_by[i] >= 0 else None)
-            for i in picks]
+def _centre_seeds(state: _State, unit: np.ndarray, count: int) -> list[tuple[int, int | None]]:
+    """Seeds at the untried centres of cells that no box re-plans, those nearest a covered
+    centre first, spread a cell apart; each warm-started from the box covering its nearest
+    covered centre. Such centres lie in the cracks between the boxes' patches of targets:
+    on the kick's atlas, every grid target covered, the 18 misses of 1,000 uniform targets
+    were 0.1-1.5 % of the range from a target some box re-plans."""
+    n = len(state.grid)
+    open_ = [c for c in range(len(state.centres))
+             if state.centre_by[c] < 0 and n + c not in state.tried]
+    done = np.flatnonzero(state.centre_by >= 0)
+    if not open_ or not len(done):
+        return []
+    centres = unit[n:]
+    dist = np.max(np.abs(centres[open_][:, None, :] - centres[done][None, :, :]), axis=2)
+    nearest = dist.argmin(axis=1)
+    near = dist[np.arange(len(open_)), nearest]
+    order = [open_[k] for k in np.lexsort((np.asarray(open_), near))]
+    side = max(1.0 / max(len(np.unique(unit[:n, d])) - 1, 1) for d in range(unit.shape[1]))
+    picks = _spread(order, centres, count, 2 * side)
+    source = {c: int(state.centre_by[done[nearest[k]]]) for k, c in enumerate(open_)}
+    return [(n + c, source[c]) for c in picks]
 
 
 def _lattice(unit: np.ndarray) -> np.ndarray:
@@ -518,11 +524,13 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     build_kernels(problem.point_function, task.solver.compile)
     points = list(points or default_points(ranges))
     grid = grid_targets(ranges, points)
-    unit = _normalise(grid, ranges)
+    state = _State(grid, grid[grid_cells(points)].mean(axis=1))
+    targets = state.targets
+    unit = _normalise(targets, ranges)
     names = [r.name for r in ranges]
     own = np.array([min(max(task.targets[r.name], r.lower), r.upper) for r in ranges])
-    first = int(np.argmin(np.max(np.abs(unit - _normalise(own[None], ranges)), axis=1)))
-    state = _State(grid, grid_cells(points))
+    first = int(np.argmin(np.max(np.abs(unit[:len(grid)] - _normalise(own[None], ranges)),
+                                 axis=1)))
     batch = batch or workers
     rounds = 0
     cluster_name = scheduler or f"LocalCluster({workers} workers)"
@@ -549,13 +557,14 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
             jobs = []
             for i, source in seeds:
                 state.tried.add(i)
-                target = {n: float(v) for n, v in zip(names, grid[i], strict=True)}
+                target = {n: float(v) for n, v in zip(names, targets[i], strict=True)}
                 jobs.append({
                     "task": str(Path(task_path).resolve()), "folder": str(folder.resolve()),
                     "key": seed_key(task.sha256, target, equalities, parameters),
                     "seed": target, "equalities": equalities, "parameters": parameters,
                     "initial": None if source is None else state.boxes[source]["x"],
-                    "box_seconds": box_seconds, "names": names, "grid": grid.tolist()})
+                    "box_seconds": box_seconds, "names": names, "grid": grid.tolist(),
+                    "centres": state.centres.tolist()})
             # key=: one task per seed in the scheduler, even if submitted twice; retries=: a
             # task that raised runs again (one whose worker died is rescheduled anyway).
             futures = {client.submit(build_seed, job, key=f"motionspec-seed-{job['key']}",
@@ -637,6 +646,7 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
         "boxes": [{"key": b["key"], "seed": b["seed"], "box_file": rel(b["key"], "box"),
                    "reach_file": rel(b["key"], "reach"), "plan_file": rel(b["key"], "plan"),
                    "delta": b["delta"], "covered": b["covered"],
+                   "covered_centres": b["centres"],
                    "outer_hull": b["outer_hull"], "resumed": b["resumed"]}
                   for b in state.boxes],
         "failed": [{"key": f["key"], "seed": f["seed"], "reason": f["reason"]}
@@ -645,12 +655,12 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
             "share": state.share,
             "covered": int(np.sum(state.covered_by >= 0)),
             "grid_targets": len(state.grid),
-            "cells": len(state.cells),
-            "whole_cells": int(np.sum(state.whole)),
+            "cells": len(state.centres),
+            "centres_covered": int(np.sum(state.centre_by >= 0)),
             "meaning": "share of the grid targets over the ranges that some box's "
                        "Replanner (its certificate replayed) re-planned successfully: "
-                       "every such motion is certified by its box; a whole cell of the "
-                       "grid has every corner re-planned by one box",
+                       "every such motion is certified by its box; the centres of the "
+                       "grid's cells are probed the same way",
         },
         "holes": holes.tolist(),
         "build": build,
@@ -707,14 +717,14 @@ class Atlas:
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
     and kept. When the other targets are the task's, the boxes come in two groups: first
-    those that re-planned corners of the grid cell holding the targets, most corners first
-    (a box that re-planned all of a cell's corners re-plans ~99 % of the targets inside:
-    measured on the kick's atlas), then the others nearest first; a box is tried only if
-    some sub-box of its reach file has a guaranteed outer enclosure (:func:`_outer`) holding
-    the targets (a box without a reach file: its outer hull). When other targets change,
-    every box is tried, nearest first. "Nearest" is the distance from the targets to the
-    box's covered grid targets and re-plannable samples (:meth:`solve` says from where each
-    is solved).
+    those that re-planned corners or the centre of the grid cell holding the targets, most
+    of them first, then the others nearest first (on the kick's 80-box atlas the first box
+    tried re-planned 98.5 % of the targets re-planned at all this way, 95.6 % nearest
+    first); a box is tried only if some sub-box of its reach file has a guaranteed outer
+    enclosure (:func:`_outer`) holding the targets (a box without a reach file: its outer
+    hull). When other targets change, every box is tried, nearest first. "Nearest" is the
+    distance from the targets to the box's covered grid targets and cell centres and its
+    re-plannable samples (:meth:`solve` says from where each is solved).
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -736,20 +746,27 @@ class Atlas:
         self._norm_lo = np.array([r.lower for r in self.ranges])
         self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
                                     for r in self.ranges])
+        cells = grid_cells(self.points)
+        centres = self.grid[cells].mean(axis=1)
         mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
-        # Per box, the normalised points that order the boxes (covered grid targets and
-        # re-plannable samples), and its reach file's sub-boxes: their outer enclosures and
+        centre_mask = np.zeros((len(self.boxes), len(cells)), dtype=bool)
+        # Per box, the normalised points that order the boxes (covered grid targets and cell
+        # centres, re-plannable samples), and its reach file's sub-boxes: their outer enclosures and
         # enclosure centres by column (tests combine whole columns: numpy reduces a
         # (rows, 2) array along its short axis slowly), and their centres in X.
         points: list[np.ndarray] = []
         self._subs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
         for k, b in enumerate(self.boxes):
             idx = np.asarray(b["covered"], dtype=int)
-            if idx.size and (idx.min() < 0 or idx.max() >= len(self.grid)):
-                raise SpecError(Origin(str(folder / "atlas.json"), None,
-                                       f"boxes[{k}].covered"), "indexes outside the grid",
-                                "rebuild it with motionspec atlas")
+            mid = np.asarray(b["covered_centres"], dtype=int)
+            for field_, at, n in (("covered", idx, len(self.grid)),
+                                  ("covered_centres", mid, len(cells))):
+                if at.size and at.max() >= n:  # the schema rules out negative ones
+                    raise SpecError(Origin(str(folder / "atlas.json"), None,
+                                           f"boxes[{k}].{field_}"), "indexes outside the grid",
+                                    "rebuild it with motionspec atlas")
             mask[k, idx] = True
+            centre_mask[k, mid] = True
             reach_doc = self._reach_doc(b)
             samples = np.zeros((0, len(self.names)))
             if reach_doc is None:
@@ -759,11 +776,12 @@ class Atlas:
                                      dtype=float).reshape(-1, len(self.names))
                 lo, hi = _outer(reach_doc)
                 sub = reach_doc["sub_boxes"]
-                centres = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
-                                 + np.asarray(sub["parameters_upper"], dtype=float))
-                mid = _normalise(0.5 * (lo + hi), self.ranges)
-                self._subs.append((lo.T.copy(), hi.T.copy(), mid.T.copy(), centres))
-            points.append(_normalise(np.vstack([self.grid[idx], samples]), self.ranges))
+                starts = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
+                                + np.asarray(sub["parameters_upper"], dtype=float))
+                middle = _normalise(0.5 * (lo + hi), self.ranges)
+                self._subs.append((lo.T.copy(), hi.T.copy(), middle.T.copy(), starts))
+            points.append(_normalise(np.vstack([self.grid[idx], centres[mid], samples]),
+                                     self.ranges))
         self.covered = self.grid[mask.any(axis=0)]
         # Every box's points stacked, each box's a contiguous block, so that one
         # np.minimum.reduceat gives each box's distance; a box without points gets one at
@@ -773,22 +791,22 @@ class Atlas:
         self._all_points_t = (np.vstack(blocks).T.copy() if blocks
                               else np.zeros((len(self.names), 0)))
         self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
-        self._cell_boxes = self._order_cells(mask)
+        self._cell_boxes = self._order_cells(mask[:, cells].sum(axis=2) + centre_mask,
+                                             centres)
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
 
-    def _order_cells(self, mask: np.ndarray) -> list[list[int]]:
+    def _order_cells(self, corners: np.ndarray, centres: np.ndarray) -> list[list[int]]:
         """Per grid cell (:func:`grid_cells`), the boxes that re-planned some of its
-        corners: most corners first, then nearest to the cell's centre, then box order."""
-        cells = grid_cells(self.points)
+        corners or its centre (``corners``: how many, boxes x cells): most first, then
+        nearest to the cell's centre (``centres``, SI), then box order."""
         if not len(self.boxes):
-            return [[] for _ in cells]
-        corners = mask[:, cells].sum(axis=2)  # (boxes, cells)
-        centres = _normalise(self.grid[cells].mean(axis=1), self.ranges)
+            return [[] for _ in centres]
+        unit = _normalise(centres, self.ranges)
         dist = np.stack([np.minimum.reduceat(_squared_distance(self._all_points_t, c),
-                                             self._point_starts) for c in centres], axis=1)
+                                             self._point_starts) for c in unit], axis=1)
         order = []
-        for c in range(len(cells)):
+        for c in range(len(centres)):
             boxes = np.flatnonzero(corners[:, c])
             keys = np.lexsort((boxes, dist[boxes, c], -corners[boxes, c]))
             order.append(boxes[keys].tolist())

@@ -709,8 +709,8 @@ def atlas(
 
     The coverage is the share of a grid of targets over the ranges that some box's
     re-planner (its certificate replayed) re-plans: each such motion is certified. Once
-    every grid target is covered, seeds go where a grid cell's corners are re-planned only
-    by different boxes (targets between them may be re-planned by none).
+    every grid target is covered, seeds go to the centres of grid cells that no box
+    re-plans (cracks between the boxes' patches of targets).
     """
     from motionspec.atlas import build_atlas, check_ranges
     from motionspec.spec import load_task
@@ -746,8 +746,8 @@ def atlas(
                f"{doc['build']['rounds']} rounds, {doc['build']['elapsed']:.1f} s")
     _out.print(f"coverage: {100 * cov['share']:.1f} % ({cov['covered']} of "
                f"{cov['grid_targets']} grid targets re-planned by a box whose certificate "
-               f"was replayed); {len(doc['holes'])} holes; {cov['whole_cells']} of "
-               f"{cov['cells']} grid cells whole (every corner re-planned by one box)")
+               f"was replayed); {len(doc['holes'])} holes; {cov['centres_covered']} of "
+               f"{cov['cells']} grid cells' centres re-planned")
     for hole in doc["holes"][:5]:
         _out.print("  hole: " + ", ".join(f"{r['name']} = {v:.4g}"
                                           for r, v in zip(doc["ranges"], hole, strict=True)))

@@ -72,10 +72,9 @@ def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
     assert doc["coverage"]["covered"] == len(covered)
     assert doc["coverage"]["share"] == pytest.approx(len(covered) / len(grid))
     assert len(doc["holes"]) == len(grid) - len(covered)
-    cells = grid_cells([r["points"] for r in doc["ranges"]])
-    whole = sum(any(set(c.tolist()) <= set(b["covered"]) for b in doc["boxes"]) for c in cells)
-    assert doc["coverage"]["cells"] == len(cells) == 4
-    assert doc["coverage"]["whole_cells"] == whole
+    centres = {c for b in doc["boxes"] for c in b["covered_centres"]}
+    assert doc["coverage"]["cells"] == len(grid_cells([3, 3])) == 4
+    assert doc["coverage"]["centres_covered"] == len(centres)
     sha = doc["task"]["sha256"]
     for box in doc["boxes"]:
         assert box["key"] == seed_key(sha, box["seed"])
@@ -104,8 +103,8 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         built: tuple[Path, dict, str]) -> None:
     """``Atlas.solve`` tries exactly the boxes a test of every sub-box enclosure finds, each
     once, with a sub-box that holds the target (nearest its centre): first the boxes that
-    re-planned corners of the target's grid cell, most corners first; a target outside
-    every enclosure costs no solve."""
+    re-planned corners or the centre of the target's grid cell, most first; a target
+    outside every enclosure costs no solve."""
     from motionspec.atlas import _outer, cell_of, grid_cells
 
     folder, doc, _ = built
@@ -131,8 +130,9 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         assert sorted(boxes) == [k for k, rows in enumerate(holding) if rows.size]
         for k, sub in found:
             assert sub in holding[k]
-        corners = cells[cell_of(((point - low) / scale).tolist(), atlas.points)]
-        counts = [len(covered[k] & set(corners.tolist())) for k in boxes]
+        cell = cell_of(((point - low) / scale).tolist(), atlas.points)
+        counts = [len(covered[k] & set(cells[cell].tolist()))
+                  + (cell in doc["boxes"][k]["covered_centres"]) for k in boxes]
         first = [c for c in counts if c]
         assert first == sorted(first, reverse=True) and counts[:len(first)] == first
     outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
@@ -163,31 +163,36 @@ def test_grid_cells_and_the_cell_of_a_target() -> None:
     assert grid_cells([4, 1]).tolist() == [[0, 1], [1, 2], [2, 3]]
 
 
-def test_seeds_go_where_cells_are_split() -> None:
-    """Once every grid target is covered, seeds go to untried corners of cells no single
-    box re-plans whole, the worst split first; the coverage counts whole cells."""
+def test_seeds_go_to_the_centres_no_box_replans() -> None:
+    """Once every grid target is covered, seeds go to untried centres of cells that no box
+    re-plans (nearest a covered centre first, a round's picks spread apart), warm-started
+    from the box covering the nearest covered centre; seed indices past the grid name
+    centres."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
-    grid = grid_targets(ranges, [3, 3])  # index = 3 * ia + ib; cells 0..3
-    state = _State(grid, grid_cells([3, 3]))
-    state.tried.update({0, 8})
-    # Box 0 covers the column a = 0 and a = 0.5; box 1 covers the column a = 1 and the
-    # middle of a = 0.5 (cells 0 and 1 whole through box 0; cells 2 and 3 split).
-    state.add({"status": "box", "covered": [0, 1, 2, 3, 4, 5], "key": "p",
-               "seed": {"a": 0.0, "b": 0.0}})
-    state.add({"status": "box", "covered": [4, 6, 7, 8], "key": "q",
+    # Exact binary fractions (so that no tie of distances depends on rounding): index =
+    # 5 * ia + ib; cells 4 x 4, c = 4 * ia + ib.
+    grid = grid_targets(ranges, [5, 5])
+    state = _State(grid, grid[grid_cells([5, 5])].mean(axis=1))
+    n = len(grid)
+    assert state.targets.shape == (25 + 16, 2)
+    assert state.targets[n + 5] == pytest.approx([0.375, 0.375])
+    state.tried.update({0, 24})
+    state.add({"status": "box", "covered": list(range(n)), "centres": [0, 1, 4],
+               "key": "p", "seed": {"a": 0.0, "b": 0.0}})
+    state.add({"status": "box", "covered": [24], "centres": [15], "key": "q",
                "seed": {"a": 1.0, "b": 1.0}})
     assert state.share == 1.0
-    assert state.whole.tolist() == [True, True, False, False]
-    assert state.best.tolist() == [4, 4, 3, 3]
-    seeds = next_seeds(state, grid, 4, 2)
-    # Corners 4 and 7 touch both split cells (weight 2 x 1/4); 4 is first in grid order;
-    # the pick makes both split cells expected whole, so no second pick.
-    assert seeds == [(4, 0)]
-    state.tried.add(4)
-    assert next_seeds(state, grid, 4, 1) == [(7, 1)]
-    state.add({"status": "box", "covered": [3, 4, 5, 6, 7, 8], "key": "r",
-               "seed": {"a": 1.0, "b": 0.5}})
-    assert state.whole.all() and next_seeds(state, grid, 4, 2) == []
+    # (The ranges are [0, 1]: the targets are normalised already.) One cell from a covered
+    # centre: 2, 5, 6, 8, 9 (box p's) and 10, 11, 14 (q's): 2
+    # first, then the first two cells from it.
+    assert next_seeds(state, state.targets, 0, 2) == [(n + 2, 0), (n + 8, 0)]
+    state.tried.update({n + 2, n + 8})
+    assert next_seeds(state, state.targets, 0, 1) == [(n + 5, 0)]
+    state.tried.update({n + 5, n + 6, n + 9})
+    assert next_seeds(state, state.targets, 0, 1) == [(n + 10, 1)]
+    state.add({"status": "box", "covered": [], "centres": list(range(16)), "key": "r",
+               "seed": {"a": 0.5, "b": 0.5}})
+    assert next_seeds(state, state.targets, 0, 2) == []
 
 
 def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
@@ -343,7 +348,7 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
     grid = [[0.01, 0.03]]
     record = build_seed({"task": str(KICK), "folder": str(tmp_path), "key": key, "seed": seed,
                          "initial": None, "box_seconds": 1.0, "names": ["ball.x", "ball.height"],
-                         "grid": grid, "equalities": ["ball_contact"],
+                         "grid": grid, "centres": [], "equalities": ["ball_contact"],
                          "parameters": parameters})
     assert record["status"] == "box", record
     box = read_json(tmp_path / "boxes" / f"{key}.box.json")
@@ -385,9 +390,9 @@ def test_seeds_follow_the_coverage() -> None:
     a round's picks do not count the targets an earlier pick is expected to cover."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
     grid = grid_targets(ranges, [11, 11])  # index = 11 * ia + ib
-    state = _State(grid, grid_cells([11, 11]))
+    state = _State(grid, grid[grid_cells([11, 11])].mean(axis=1))
     first = 60  # (0.5, 0.5)
-    seeds = next_seeds(state, grid, first, 2)
+    seeds = next_seeds(state, state.targets, first, 2)
     assert seeds[0] == (first, None) and seeds[1][1] is None
     assert np.max(np.abs(grid[seeds[1][0]] - grid[first])) >= 0.5
     state.tried.update(i for i, _ in seeds)
@@ -395,7 +400,7 @@ def test_seeds_follow_the_coverage() -> None:
     # the kick speed held).
     state.add({"status": "box", "covered": [first - 3, first - 2, first - 1, first],
                "key": "k", "seed": {"a": 0.5, "b": 0.5}})
-    seeds = next_seeds(state, grid, first, 2)
+    seeds = next_seeds(state, state.targets, first, 2)
     assert all(source == 0 for _, source in seeds)
     picks = [i for i, _ in seeds]
     # Each pick's own column below it is uncovered (4 expected targets): not a target
@@ -405,7 +410,7 @@ def test_seeds_follow_the_coverage() -> None:
     # The second pick does not expect the first pick's targets.
     a, b = picks
     assert not set(range(a - 3, a + 1)) & set(range(b - 3, b + 1))
-    assert seeds == next_seeds(state, grid, first, 2)  # deterministic
+    assert seeds == next_seeds(state, state.targets, first, 2)  # deterministic
 
 
 def test_seed_keys() -> None:
