@@ -134,10 +134,13 @@ SQP_OPTIONS: dict[str, Any] = {
     "print_iteration": False,
     "print_status": False,
     "error_on_fail": False,
-    # Measured on the kick over 300 reachable targets: tol_du 1e-8 converges in 3-5
-    # iterations where 1e-10 stalls ("search direction too small") on 1% of the targets.
+    # With the Gauss-Newton Hessian (sqp_solver) the constraints converge fast and the
+    # optimality only linearly: on the kick's atlas (400 targets) tol_du 1e-6 takes 5
+    # iterations where 1e-8 takes 6 (p99 22 against 30), to the same targets re-planned and
+    # the same distances to X* (ratios 1.000); any X of the box that meets the equalities
+    # is certified, the distance is only a preference.
     "tol_pr": 1e-9,
-    "tol_du": 1e-8,
+    "tol_du": 1e-6,
     # An unreachable target makes the QPs infeasible: give up quickly (it costs ~0.1 ms
     # an iteration) and let the least-squares problem say what is reachable.
     "max_iter": 30,
