@@ -271,6 +271,11 @@ def inflate(
         "--parameters", help="the box's parameters instead of the task's inflate.parameters: "
         "auto:K (the K coefficients that move the targets most), or NAME[i],... (joint or "
         "group NAME, coefficient i; T for the duration)")] = None,
+    max_pieces: Annotated[int | None, typer.Option(
+        "--max-pieces", min=1, max=100_000_000,
+        help="branch-and-bound pieces per box checked, instead of the task's "
+             "inflate.max_pieces (default 4,000): a larger budget decides larger boxes, "
+             "at more time per check")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Find the largest certified box of safe motions around the plan (task's inflate:)."""
@@ -296,6 +301,8 @@ def inflate(
         problem = compile_task(_task_of(doc, result))
         x_star = np.asarray(doc["decision"]["x"], dtype=float)
         spec = inflate_spec(problem, x_star, override)
+        if max_pieces is not None:
+            spec = replace(spec, max_pieces=max_pieces)
         with _progress(quiet) as say:
             try:
                 box = run_inflate(problem, x_star, spec, progress=say)
@@ -318,7 +325,9 @@ def inflate(
     larger = box.larger
     _out.print(f"a box 5% larger (delta {larger['delta']:.4g}): {larger['status']}"
                + (f" ({larger['counterexample']['component']})"
-                  if larger.get("counterexample") else ""))
+                  if larger.get("counterexample") else "")
+               + (f" (its budget ran out: {box.spec.max_pieces:,} pieces or inflate.seconds; "
+                  "--max-pieces raises the first)" if larger["status"] == "undecided" else ""))
     _out.print(f"certified: {str(box_doc['certified']).lower()}; wrote {out}")
     if not box_doc["certified"]:
         raise typer.Exit(1)

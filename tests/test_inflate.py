@@ -178,6 +178,46 @@ def test_inflate_parameters_option_rejects_bad_values(kick_plan, tmp_path, value
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("value", ["0", "-3", "many"])
+def test_inflate_max_pieces_option_rejects_bad_values(kick_plan, tmp_path, value) -> None:
+    from typer.testing import CliRunner
+
+    from motionspec.cli import app
+
+    out = tmp_path / "box.json"
+    run = CliRunner().invoke(app, ["inflate", str(kick_plan.path), "--max-pieces", value,
+                                   "-o", str(out)])
+    assert run.exit_code == 2 and "--max-pieces" in run.stderr, run.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_inflate_max_pieces_option_bounds_each_check(kick_plan, tmp_path) -> None:
+    """``--max-pieces`` replaces the task's budget (4,000): with 150, checks stop undecided
+    where the task's budget decides them, and the box is no larger."""
+    from typer.testing import CliRunner
+
+    from motionspec.cli import app
+    from motionspec.result import read_json
+
+    boxes = {}
+    for budget in (None, 150):
+        out = tmp_path / f"box-{budget}.json"
+        extra = [] if budget is None else ["--max-pieces", str(budget)]
+        run = CliRunner().invoke(app, ["inflate", str(kick_plan.path), "--parameters",
+                                       "L_LAA_L_LFE_joint[2], L_LR_L_LAA_joint[2]", *extra,
+                                       "-o", str(out)])
+        assert run.exit_code == 0, run.stderr
+        boxes[budget] = read_json(out)["inflate"]
+    small, task = boxes[150], boxes[None]
+    # A check stops after the breadth-first layer that reaches the budget: at most the
+    # budget plus that layer (each piece of the one before split in two).
+    assert max(h["pieces"] for h in small["history"]) <= 3 * 150
+    assert max(h["pieces"] for h in task["history"]) > 3 * 150
+    assert any(h["status"] == "undecided" for h in small["history"])
+    assert small["delta"] <= task["delta"]
+    assert "--max-pieces raises" in run.stdout
+
+
 def test_inflate_parameters_option_grows_those_parameters(kick_plan, tmp_path) -> None:
     """``--parameters`` replaces the task's six: the box file lists exactly the ones given,
     its certificate replays, and a re-plan from it is certified by it."""
