@@ -13,18 +13,22 @@ and re-plans from the one box that reaches the requested targets.
 :class:`~motionspec.replan.Replanner`, built by :meth:`Replanner.from_file` (which replays
 the box's certificate before trusting it), re-plans it successfully: every equality holds
 to 1e-6 and the motion lies in the certified box, so it is certified safe for all t. The
-coverage is the share of grid targets covered; the holes are the others. Between grid
-targets nothing is claimed: ``Atlas.solve`` re-plans every request afresh, from a box
-re-checked the same way.
+coverage is the share of grid targets covered; the holes are the others. The centre of
+each cell of the grid is probed the same way (``covered_centres``): with every equality
+kept the boxes' patches of targets can leave thin cracks between covered grid targets.
+Between probed targets nothing is claimed: ``Atlas.solve`` re-plans every request afresh,
+from a box re-checked the same way.
 
 **Seeding** runs in rounds, each round a batch of seeds chosen from the coverage so far:
 first the grid target nearest the task's own targets and targets spread over the range;
-then the uncovered grid targets nearest to covered ones (spread apart), each warm-started
-from the plan of the box that covers its nearest covered neighbour. Rounds depend only on
-the boxes already built, never on which worker finished first, so a re-run (resume) or a
-run that lost a worker builds the same boxes. The build ends when every grid target is
-covered, ``max_boxes`` seeds were tried, the time budget is spent, or no untried uncovered
-target is left.
+then, greedily, the uncovered grid targets where a box shaped like those built so far
+would cover the most (:func:`next_seeds`), each warm-started from the plan of the box that
+covers its nearest covered neighbour; once no untried grid
+target is uncovered, the cell centres no box re-plans. Rounds depend only on the boxes
+already built, never on which worker finished first, so a re-run (resume) or a run that
+lost a worker builds the same boxes. The build ends when every grid target and cell centre
+is covered, ``max_boxes`` seeds were tried, the time budget is spent, or no untried
+uncovered target or centre is left.
 
 **Files** (every one written atomically, as it finishes), in ``DIR/boxes/`` under a key
 that hashes the task's SHA-256 and the seed target: ``KEY.plan.json``, ``KEY.box.json``
