@@ -755,9 +755,9 @@ class Atlas:
         mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
         centre_mask = np.zeros((len(self.boxes), len(cells)), dtype=bool)
         # Per box, the normalised points that order the boxes (covered grid targets and cell
-        # centres, re-plannable samples), and its reach file's sub-boxes: their outer enclosures and
-        # enclosure centres by column (tests combine whole columns: numpy reduces a
-        # (rows, 2) array along its short axis slowly), and their centres in X.
+        # centres, re-plannable samples), and its reach file's sub-boxes: their outer
+        # enclosures and enclosure centres by column (tests combine whole columns: numpy
+        # reduces a (rows, 2) array along its short axis slowly), and their centres in X.
         points: list[np.ndarray] = []
         self._subs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
         for k, b in enumerate(self.boxes):
