@@ -129,6 +129,12 @@ def grid_cells(points: Sequence[int]) -> np.ndarray:
                      for o in offsets], axis=1)
 
 
+def cell_centres(grid: np.ndarray, points: Sequence[int]) -> np.ndarray:
+    """The centre of each cell of ``grid`` (:func:`grid_targets` over ``points``), as
+    targets, in :func:`grid_cells`' order."""
+    return grid[grid_cells(points)].mean(axis=1)
+
+
 def cell_of(unit: Sequence[float], points: Sequence[int]) -> int:
     """The grid cell holding a target (normalised: 0 .. 1 over each range; clipped), in
     :func:`grid_cells`' order."""
@@ -445,8 +451,8 @@ def _centre_seeds(state: _State, unit: np.ndarray, count: int) -> list[tuple[int
     """Seeds at the untried centres of cells that no box re-plans, those nearest a covered
     centre first, spread a cell apart; each warm-started from the box covering its nearest
     covered centre. Such centres lie in the cracks between the boxes' patches of targets:
-    on the kick's atlas, every grid target covered, the 18 misses of 1,000 uniform targets
-    were 0.1-1.5 % of the range from a target some box re-plans."""
+    on the kick's atlas, every grid target covered, 8 of the 18 misses of 1,000 uniform
+    targets checked were 0.1-1.5 % of the range from a target some box re-plans."""
     n = len(state.grid)
     open_ = [c for c in range(len(state.centres))
              if state.centre_by[c] < 0 and n + c not in state.tried]
@@ -528,7 +534,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     build_kernels(problem.point_function, task.solver.compile)
     points = list(points or default_points(ranges))
     grid = grid_targets(ranges, points)
-    state = _State(grid, grid[grid_cells(points)].mean(axis=1))
+    state = _State(grid, cell_centres(grid, points))
     targets = state.targets
     unit = _normalise(targets, ranges)
     names = [r.name for r in ranges]
@@ -751,7 +757,7 @@ class Atlas:
         self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
                                     for r in self.ranges])
         cells = grid_cells(self.points)
-        centres = self.grid[cells].mean(axis=1)
+        centres = cell_centres(self.grid, self.points)
         mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
         centre_mask = np.zeros((len(self.boxes), len(cells)), dtype=bool)
         # Per box, the normalised points that order the boxes (covered grid targets and cell
@@ -910,20 +916,21 @@ class Atlas:
             yield from ((k, None) for k in self._nearest_first(range(len(self.boxes)), unit))
             return
         first = self._cell_boxes[cell_of(unit.tolist(), self.points)] if self.boxes else []
-        for k in first:
-            sub = self._holding(k, values, unit)
-            if sub != -1:
-                yield k, sub
-        taken = set(first)
-        rest = self._nearest_first([k for k in range(len(self.boxes)) if k not in taken], unit)
-        for k in rest:
+
+        def boxes() -> Iterator[int]:  # the others ordered only once the first are tried
+            yield from first
+            taken = set(first)
+            yield from self._nearest_first([k for k in range(len(self.boxes))
+                                            if k not in taken], unit)
+
+        for k in boxes():
             sub = self._holding(k, values, unit)
             if sub != -1:
                 yield k, sub
 
     def _nearest_first(self, boxes: Sequence[int], unit: np.ndarray) -> list[int]:
         """``boxes`` by distance from the normalised targets ``unit`` to their covered grid
-        targets and re-plannable samples, then box order."""
+        targets and cell centres and their re-plannable samples, then box order."""
         boxes = list(boxes)
         if len(boxes) > 1:
             dist = np.minimum.reduceat(_squared_distance(self._all_points_t, unit),

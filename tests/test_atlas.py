@@ -26,6 +26,7 @@ from motionspec.atlas import (
     AtlasUnreachable,
     TargetRange,
     _State,
+    cell_centres,
     grid_cells,
     grid_targets,
     next_seeds,
@@ -172,7 +173,7 @@ def test_seeds_go_to_the_centres_no_box_replans() -> None:
     # Exact binary fractions (so that no tie of distances depends on rounding): index =
     # 5 * ia + ib; cells 4 x 4, c = 4 * ia + ib.
     grid = grid_targets(ranges, [5, 5])
-    state = _State(grid, grid[grid_cells([5, 5])].mean(axis=1))
+    state = _State(grid, cell_centres(grid, [5, 5]))
     n = len(grid)
     assert state.targets.shape == (25 + 16, 2)
     assert state.targets[n + 5] == pytest.approx([0.375, 0.375])
@@ -183,8 +184,8 @@ def test_seeds_go_to_the_centres_no_box_replans() -> None:
                "seed": {"a": 1.0, "b": 1.0}})
     assert state.share == 1.0
     # (The ranges are [0, 1]: the targets are normalised already.) One cell from a covered
-    # centre: 2, 5, 6, 8, 9 (box p's) and 10, 11, 14 (q's): 2
-    # first, then the first two cells from it.
+    # centre: 2, 5, 6, 8, 9 (box p's) and 10, 11, 14 (q's): 2 first, then the first two
+    # cells from it.
     assert next_seeds(state, state.targets, 0, 2) == [(n + 2, 0), (n + 8, 0)]
     state.tried.update({n + 2, n + 8})
     assert next_seeds(state, state.targets, 0, 1) == [(n + 5, 0)]
@@ -390,7 +391,7 @@ def test_seeds_follow_the_coverage() -> None:
     a round's picks do not count the targets an earlier pick is expected to cover."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
     grid = grid_targets(ranges, [11, 11])  # index = 11 * ia + ib
-    state = _State(grid, grid[grid_cells([11, 11])].mean(axis=1))
+    state = _State(grid, cell_centres(grid, [11, 11]))
     first = 60  # (0.5, 0.5)
     seeds = next_seeds(state, state.targets, first, 2)
     assert seeds[0] == (first, None) and seeds[1][1] is None
