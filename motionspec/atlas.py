@@ -953,23 +953,25 @@ class Atlas:
         that reaches them; :class:`AtlasUnreachable` (exit 3) naming the nearest covered
         target otherwise.
 
-        Each box is solved once: the first from the centre of its sub-box that holds the
-        targets (nearer to them than X*: it reaches targets X* does not), the others from
-        X* (a failing SQP from X* gives up sooner). On the kick's 120-box atlas, 1,000
-        uniform targets: the same 982 re-planned as with a second solve of the first box
-        from X*, p99 2.8 ms against 3.2; from X* alone 955."""
+        The first box tried is solved from the centre of its sub-box that holds the
+        targets (nearer to them than X*: it reaches targets X* does not), then, if that
+        fails, from X* (what the build's coverage was measured from first: without it a
+        grid target its box covered from X* alone can fail); the others from X* only (a
+        failing SQP from X* gives up sooner)."""
         full = self.full_targets(targets)
         tried = 0
         for k, sub in self._candidates(full):
             tried += 1
             replanner = self.replanner(k)
-            x0 = None
+            sol = None
             if sub is not None and tried == 1:
                 subs = self._subs[k]
                 assert subs is not None  # a sub-box row only comes from a reach file
                 x0 = replanner.x_star.copy()
                 x0[replanner.index] = subs[3][sub]
-            sol = replanner.solve(full, x0)
+                sol = replanner.solve(full, x0)
+            if sol is None or (not sol.ok and tried == 1):
+                sol = replanner.solve(full)
             if sol.ok:
                 return AtlasSolution(self.boxes[k]["key"], self.folder /
                                      self.boxes[k]["box_file"], replanner, sol, tried)
