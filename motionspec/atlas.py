@@ -14,21 +14,25 @@ and re-plans from the one box that reaches the requested targets.
 the box's certificate before trusting it), re-plans it successfully: every equality holds
 to 1e-6 and the motion lies in the certified box, so it is certified safe for all t. The
 coverage is the share of grid targets covered; the holes are the others. The centre of
-each cell of the grid is probed the same way (``covered_centres``): with every equality
-kept the boxes' patches of targets can leave thin cracks between covered grid targets.
-Between probed targets nothing is claimed: ``Atlas.solve`` re-plans every request afresh,
-from a box re-checked the same way.
+each cell of the grid is probed the same way (``covered_centres``), and so are
+``PROBES_PER_GRID_TARGET`` targets per grid target of a Halton sequence over the ranges
+(``covered_probes``, :func:`probe_targets`): with every equality kept the boxes' patches of
+targets can leave thin cracks between covered grid targets. The build and
+:meth:`Atlas.solve` solve every target of a box from the same start (:class:`SubBoxes`), so
+every probed target the atlas calls covered is re-planned by it. Between probed targets
+nothing is claimed: ``Atlas.solve`` re-plans every request afresh, from a box re-checked
+the same way.
 
 **Seeding** runs in rounds, each round a batch of seeds chosen from the coverage so far:
 first the grid target nearest the task's own targets and targets spread over the range;
 then, greedily, the uncovered grid targets where a box shaped like those built so far
 would cover the most (:func:`next_seeds`), each warm-started from the plan of the box that
-covers its nearest covered neighbour; once no untried grid
-target is uncovered, the cell centres no box re-plans. Rounds depend only on the boxes
+covers its nearest covered neighbour; once no untried grid target is uncovered, the cell
+centres no box re-plans, then the probes no box re-plans. Rounds depend only on the boxes
 already built, never on which worker finished first, so a re-run (resume) or a run that
-lost a worker builds the same boxes. The build ends when every grid target and cell centre
-is covered, ``max_boxes`` seeds were tried, the time budget is spent, or no untried
-uncovered target or centre is left.
+lost a worker builds the same boxes. The build ends when every grid target, cell centre
+and probe is covered, ``max_boxes`` seeds were tried, the time budget is spent, or no
+untried uncovered target is left.
 
 **Files** (every one written atomically, as it finishes), in ``DIR/boxes/`` under a key
 that hashes the task's SHA-256 and the seed target: ``KEY.plan.json``, ``KEY.box.json``
@@ -79,6 +83,8 @@ GRID_POINTS = {1: 101, 2: 31, 3: 10}
 #: defaults are 500 and 2^12: the atlas needs only an index, and reach runs once per box).
 REACH_SAMPLES = 200
 REACH_SPLITS = 10
+#: Probes of the cracks (:func:`probe_targets`) per grid target.
+PROBES_PER_GRID_TARGET = 2
 #: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
 RETRIES = 2
 
@@ -145,6 +151,19 @@ def cell_of(unit: Sequence[float], points: Sequence[int]) -> int:
     return cell
 
 
+def probe_targets(ranges: Sequence[TargetRange], count: int) -> np.ndarray:
+    """``count`` targets spread over the ranges (rows), the build's last probes of the
+    cracks between the boxes' patches: the Halton sequence (unscrambled, so every build and
+    every :class:`Atlas` derives the same points; its first point, the ranges' lower
+    corner, left out), scaled to the ranges. A low-discrepancy set rather than a finer
+    grid: a crack along the grid's lines would be missed by every refinement of it."""
+    from scipy.stats import qmc
+
+    unit = qmc.Halton(d=len(ranges), scramble=False).random(count + 1)[1:]
+    lo = np.array([r.lower for r in ranges])
+    return lo + unit * np.array([r.upper - r.lower for r in ranges])
+
+
 def default_points(ranges: Sequence[TargetRange]) -> list[int]:
     """Grid targets per axis: about a thousand in all, one on a degenerate range."""
     n = GRID_POINTS.get(len(ranges), max(2, int(1000 ** (1 / max(len(ranges), 1)))))
@@ -180,14 +199,14 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
 
     ``job`` (plain data, so it travels to any worker): ``task`` (path), ``folder`` (the
     atlas DIR), ``key``, ``seed`` ({target: SI value}), ``initial`` (X to warm-start IPOPT
-    from, or None), ``box_seconds`` (the inflation's budget), ``names`` (the ranges'
-    targets), ``grid`` (grid targets, rows), ``centres`` (the grid cells' centres, rows),
-    ``equalities`` (those re-planning keeps; None:
-    all), ``parameters`` (the box's, replacing the task's ``inflate.parameters``; None:
-    the task's). A box file already in the folder is reused
-    (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets and
-    cell centres the box re-plans (``covered``, ``centres``: indices), its X* and its outer
-    hull (:func:`_outer`)."""
+    from, or None), ``box_seconds`` (the inflation's budget), ``ranges`` (``[name, lower,
+    upper]`` each), ``grid`` (grid targets, rows), ``centres`` (the grid cells' centres,
+    rows), ``probes`` (:func:`probe_targets`, rows), ``equalities`` (those re-planning
+    keeps; None: all), ``parameters`` (the box's, replacing the task's
+    ``inflate.parameters``; None: the task's). A box file already in the folder is reused
+    (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets,
+    cell centres and probes the box re-plans (``covered``, ``centres``, ``probes``:
+    indices), its X* and its outer hull (:func:`_outer`)."""
     from motionspec.inflate import inflate, inflate_spec
     from motionspec.plan import plan
     from motionspec.reach import reach
@@ -222,24 +241,27 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
         write_json(box_doc, paths["box"])
     # Trusted only through the replay of its certificate, like every other box file.
     replanner = Replanner.from_file(paths["box"], equalities=job.get("equalities"))
-    names = tuple(job["names"])
+    ranges = [TargetRange(*r) for r in job["ranges"]]
+    names = tuple(r.name for r in ranges)
     if not paths["reach"].is_file():
-        found = reach(replanner, names, samples=REACH_SAMPLES, replan_samples=REACH_SAMPLES,
-                      splits=REACH_SPLITS)
-        text = json.dumps(found.as_dict(paths["box"].name), allow_nan=False) + "\n"
+        reached = reach(replanner, names, samples=REACH_SAMPLES,
+                        replan_samples=REACH_SAMPLES, splits=REACH_SPLITS)
+        text = json.dumps(reached.as_dict(paths["box"].name), allow_nan=False) + "\n"
         atomic_write_text(paths["reach"], text, "reach file")
     reach_doc = json.loads(paths["reach"].read_text())
-    grid = np.asarray(job["grid"], dtype=float).reshape(-1, len(names))
-    centres = np.asarray(job["centres"], dtype=float).reshape(-1, len(names))
-    covered = cover(replanner, names, np.vstack([grid, centres]), reach_doc)
+    blocks = [np.asarray(job[k], dtype=float).reshape(-1, len(names))
+              for k in ("grid", "centres", "probes")]
+    covered = np.asarray(cover(replanner, ranges, np.vstack(blocks), reach_doc), dtype=int)
+    starts = np.cumsum([0] + [len(b) for b in blocks])
+    found = {k: [int(i - a) for i in covered if a <= i < b]
+             for k, a, b in zip(("covered", "centres", "probes"), starts[:-1], starts[1:],
+                                strict=True)}
     lo, hi = _outer(reach_doc)
     hull = {"lower": lo.min(axis=0).tolist(), "upper": hi.max(axis=0).tolist()}
-    return record | {"status": "box", "x": replanner.x_star.tolist(),
-                     "delta": float(replanner.doc["inflate"]["delta"]),
-                     "covered": [i for i in covered if i < len(grid)],
-                     "centres": [i - len(grid) for i in covered if i >= len(grid)],
-                     "outer_hull": hull,
-                     "seconds": round(time.perf_counter() - start, 3)}
+    return record | found | {"status": "box", "x": replanner.x_star.tolist(),
+                             "delta": float(replanner.doc["inflate"]["delta"]),
+                             "outer_hull": hull,
+                             "seconds": round(time.perf_counter() - start, 3)}
 
 
 def _failed(path: Path, reason: str) -> dict[str, Any]:
@@ -277,32 +299,76 @@ def _candidates(points: np.ndarray, reach_doc: dict[str, Any]) -> np.ndarray:
     return out
 
 
-def cover(replanner: Any, names: Sequence[str], grid: np.ndarray,
-          reach_doc: dict[str, Any]) -> list[int]:
-    """Indices of the grid targets the box's re-planner re-plans successfully (the other
-    targets at the task's values): each such motion is certified by the box.
+@dataclass(frozen=True)
+class SubBoxes:
+    """A reach file's sub-boxes, as the build's :func:`cover` and :meth:`Atlas.solve` both
+    use them: one picker of the start of every re-planning solve, so that a target the
+    build covered is solved again from the same start (and re-planned) by the atlas.
 
-    Each target is solved from X*, then, if that fails, from the centre of the sub-box
-    whose enclosure holds it nearest to its middle, as :meth:`Atlas.solve` does: X* sits on
-    a bound along the box's one-sided axes, where the SQP can stall in its first step
-    although a motion of the box reaches the target."""
-    lo, hi = _outer(reach_doc)
-    sub = reach_doc["sub_boxes"]
-    centres = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
-                     + np.asarray(sub["parameters_upper"], dtype=float))
-    mid = 0.5 * (lo + hi)
-    scale = np.where(hi.max(axis=0) > lo.min(axis=0), hi.max(axis=0) - lo.min(axis=0), 1.0)
-    covered = []
-    for i in np.flatnonzero(_candidates(grid, reach_doc)):
-        targets = dict(zip(names, grid[i].tolist(), strict=True))
-        if replanner.solve(targets).ok:
-            covered.append(int(i))
-            continue
-        rows = np.flatnonzero(np.all((lo <= grid[i]) & (grid[i] <= hi), axis=1))
-        nearest = rows[np.argmin(np.sum(((mid[rows] - grid[i]) / scale) ** 2, axis=1))]
+    ``lower``/``upper``: each sub-box's guaranteed outer enclosure (:func:`_outer`) and
+    ``middle``: its centre normalised over the ranges, all by column (one row per range:
+    tests combine whole columns, and numpy reduces a (rows, 2) array along its short axis
+    slowly); ``starts``: each sub-box's centre in the box's parameters."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    middle: np.ndarray
+    starts: np.ndarray
+
+    @classmethod
+    def from_reach(cls, reach_doc: dict[str, Any], ranges: Sequence[TargetRange]) -> SubBoxes:
+        """The sub-boxes of a reach file over ``ranges``' targets."""
+        lo, hi = _outer(reach_doc)
+        sub = reach_doc["sub_boxes"]
+        starts = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
+                        + np.asarray(sub["parameters_upper"], dtype=float))
+        middle = _normalise(0.5 * (lo + hi), ranges)
+        return cls(lo.T.copy(), hi.T.copy(), middle.T.copy(), starts)
+
+    def holding(self, values: Sequence[float], unit: np.ndarray) -> int:
+        """The sub-box whose enclosure holds the targets ``values`` (``unit``: normalised,
+        :func:`_normalise`), nearest its centre (of equally near ones, the first); -1 when
+        no enclosure holds them (the box re-plans none of them)."""
+        holds = np.ones(self.lower.shape[1], dtype=bool)
+        for v, lo_v, hi_v in zip(values, self.lower, self.upper, strict=True):
+            holds &= (lo_v <= v) & (v <= hi_v)
+        rows = np.flatnonzero(holds)
+        if not rows.size:
+            return -1
+        return int(rows[np.argmin(_squared_distance(self.middle[:, rows], unit))])
+
+    def start(self, replanner: Any, row: int, targets: Mapping[str, float]) -> np.ndarray:
+        """Where to solve ``targets`` from: X* if it meets them already (the box's own
+        seed: with fewer parameters than equality components, only X* may), else X* with
+        the box's parameters at the centre of sub-box ``row``, nearer to the targets it
+        holds than X*, which sits on a bound along the box's one-sided axes (there the SQP
+        can stall in its first step although a motion of the box reaches the target). On
+        the kick's 102-box atlas, 1,000 uniform targets: from sub-box centres in every box,
+        986 re-planned and a p99 of 2.5 ms; from X* in every box, 957; from the centre then
+        X* in the first box only, 983 and 3.7 ms."""
+        from motionspec.replan import RESIDUAL_TOL
+
         x0 = replanner.x_star.copy()
-        x0[replanner.index] = centres[nearest]
-        if replanner.solve(targets, x0).ok:
+        if np.max(np.abs(replanner.residuals(x0, targets)), initial=0.0) <= RESIDUAL_TOL:
+            return np.asarray(x0)
+        x0[replanner.index] = self.starts[row]
+        return np.asarray(x0)
+
+
+def cover(replanner: Any, ranges: Sequence[TargetRange], points: np.ndarray,
+          reach_doc: dict[str, Any]) -> list[int]:
+    """Indices of the ``points`` (targets over ``ranges``, rows; the other targets at the
+    task's values) that the box's re-planner re-plans successfully: each such motion is
+    certified by the box. Each is solved once, from :meth:`SubBoxes.start` of the sub-box
+    :meth:`SubBoxes.holding` picks, as :meth:`Atlas.solve` solves it."""
+    names = [r.name for r in ranges]
+    subs = SubBoxes.from_reach(reach_doc, ranges)
+    unit = _normalise(points, ranges)
+    covered = []
+    for i in np.flatnonzero(_candidates(points, reach_doc)):
+        row = subs.holding(points[i].tolist(), unit[i])
+        targets = dict(zip(names, points[i].tolist(), strict=True))
+        if row >= 0 and replanner.solve(targets, subs.start(replanner, row, targets)).ok:
             covered.append(int(i))
     return covered
 
@@ -339,26 +405,39 @@ def _client(workers: int, scheduler: str | None) -> Iterator[Any]:
 
 @dataclass
 class _State:
-    """What the build knows: the boxes, the failed seeds and who covers which grid target."""
+    """What the build knows: the boxes, the failed seeds and who covers which grid target,
+    cell centre and probe."""
 
     grid: np.ndarray
     centres: np.ndarray  # the centre of each cell of the grid (grid_cells), as targets
+    probes: np.ndarray  # probe_targets
     boxes: list[dict[str, Any]] = field(default_factory=list)
     failed: list[dict[str, Any]] = field(default_factory=list)
-    # Seeded targets: grid indices, and len(grid) + c for the centre of cell c.
+    # Seeded targets, indices into `targets`.
     tried: set[int] = field(default_factory=set)
     covered_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     centre_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    probe_by: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     seeds: list[int] = field(default_factory=list)  # grid index nearest each box's seed
 
     def __post_init__(self) -> None:
         self.covered_by = np.full(len(self.grid), -1, dtype=int)
         self.centre_by = np.full(len(self.centres), -1, dtype=int)
+        self.probe_by = np.full(len(self.probes), -1, dtype=int)
 
     @property
     def targets(self) -> np.ndarray:
-        """The targets a seed index names: the grid's, then the cells' centres."""
-        return np.vstack([self.grid, self.centres.reshape(-1, self.grid.shape[1])])
+        """The targets a seed index names: the grid's, then the cells' centres, then the
+        probes."""
+        d = self.grid.shape[1]
+        return np.vstack([self.grid, self.centres.reshape(-1, d), self.probes.reshape(-1, d)])
+
+    def block(self, name: str) -> tuple[int, np.ndarray]:
+        """Where the ``centres`` or ``probes`` start among :attr:`targets`, and which box
+        covers each (-1: none)."""
+        if name == "centres":
+            return len(self.grid), self.centre_by
+        return len(self.grid) + len(self.centres), self.probe_by
 
     def add(self, record: dict[str, Any]) -> None:
         if record["status"] != "box":
@@ -368,7 +447,8 @@ class _State:
         seed = np.array(list(record["seed"].values()), dtype=float)
         self.seeds.append(int(np.argmin(np.max(np.abs(self.grid - seed), axis=1))))
         for by, indices in ((self.covered_by, record["covered"]),
-                            (self.centre_by, record.get("centres", ()))):
+                            (self.centre_by, record.get("centres", ())),
+                            (self.probe_by, record.get("probes", ()))):
             for i in indices:
                 if by[i] < 0:
                     by[i] = len(self.boxes) - 1
@@ -408,14 +488,16 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
 
     ``unit`` holds the normalised grid targets, then the cells' centres
     (:attr:`_State.targets`). Once no untried uncovered grid target is left,
-    :func:`_centre_seeds` picks seeds at centres of cells that no box re-plans.
+    :func:`_crack_seeds` picks seeds at centres of cells that no box re-plans, then, once
+    none is left, at probes no box re-plans.
     """
     n = len(state.grid)
     open_ = [i for i in range(n) if state.covered_by[i] < 0 and i not in state.tried]
     if count <= 0:
         return []
     if not open_:
-        return _centre_seeds(state, unit, count)
+        return (_crack_seeds(state, unit, count, "centres")
+                or _crack_seeds(state, unit, count, "probes"))
     unit = unit[:n]
     covered = np.flatnonzero(state.covered_by >= 0)
     if not len(covered):
@@ -447,27 +529,29 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     return [(open_[k], int(state.covered_by[covered[nearest[k]]])) for k in picks]
 
 
-def _centre_seeds(state: _State, unit: np.ndarray, count: int) -> list[tuple[int, int | None]]:
-    """Seeds at the untried centres of cells that no box re-plans, those nearest a covered
-    centre first, spread a cell apart; each warm-started from the box covering its nearest
-    covered centre. Such centres lie in the cracks between the boxes' patches of targets:
-    on the kick's atlas, every grid target covered, 8 of the 18 misses of 1,000 uniform
-    targets checked were 0.1-1.5 % of the range from a target some box re-plans."""
-    n = len(state.grid)
-    open_ = [c for c in range(len(state.centres))
-             if state.centre_by[c] < 0 and n + c not in state.tried]
-    done = np.flatnonzero(state.centre_by >= 0)
+def _crack_seeds(state: _State, unit: np.ndarray, count: int,
+                 block: str) -> list[tuple[int, int | None]]:
+    """Seeds at the untried targets of ``block`` (:meth:`_State.block`: the cells' centres
+    or the probes) that no box re-plans, those nearest a covered one first, spread two
+    cells apart (closer when too few are); each warm-started from the box covering its
+    nearest covered one. Such targets lie in the cracks between the boxes' patches of
+    targets: on the kick's atlas, every grid target covered, 8 of the 18 misses of 1,000
+    uniform targets checked were 0.1-1.5 % of the range from a target some box re-plans."""
+    offset, by = state.block(block)
+    open_ = [c for c in range(len(by)) if by[c] < 0 and offset + c not in state.tried]
+    done = np.flatnonzero(by >= 0)
     if not open_ or not len(done):
         return []
-    centres = unit[n:]
-    dist = np.max(np.abs(centres[open_][:, None, :] - centres[done][None, :, :]), axis=2)
+    n = len(state.grid)
+    points = unit[offset:offset + len(by)]
+    dist = np.max(np.abs(points[open_][:, None, :] - points[done][None, :, :]), axis=2)
     nearest = dist.argmin(axis=1)
     near = dist[np.arange(len(open_)), nearest]
     order = [open_[k] for k in np.lexsort((np.asarray(open_), near))]
     side = max(1.0 / max(len(np.unique(unit[:n, d])) - 1, 1) for d in range(unit.shape[1]))
-    picks = _spread(order, centres, count, 2 * side)
-    source = {c: int(state.centre_by[done[nearest[k]]]) for k, c in enumerate(open_)}
-    return [(n + c, source[c]) for c in picks]
+    picks = _spread(order, points, count, 2 * side)
+    source = {c: int(by[done[nearest[k]]]) for k, c in enumerate(open_)}
+    return [(offset + c, source[c]) for c in picks]
 
 
 def _lattice(unit: np.ndarray) -> np.ndarray:
@@ -534,7 +618,8 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     build_kernels(problem.point_function, task.solver.compile)
     points = list(points or default_points(ranges))
     grid = grid_targets(ranges, points)
-    state = _State(grid, cell_centres(grid, points))
+    state = _State(grid, cell_centres(grid, points),
+                   probe_targets(ranges, PROBES_PER_GRID_TARGET * len(grid)))
     targets = state.targets
     unit = _normalise(targets, ranges)
     names = [r.name for r in ranges]
@@ -573,8 +658,9 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
                     "key": seed_key(task.sha256, target, equalities, parameters),
                     "seed": target, "equalities": equalities, "parameters": parameters,
                     "initial": None if source is None else state.boxes[source]["x"],
-                    "box_seconds": box_seconds, "names": names, "grid": grid.tolist(),
-                    "centres": state.centres.tolist()})
+                    "box_seconds": box_seconds, "grid": grid.tolist(),
+                    "ranges": [[r.name, r.lower, r.upper] for r in ranges],
+                    "centres": state.centres.tolist(), "probes": state.probes.tolist()})
             # key=: one task per seed in the scheduler, even if submitted twice; retries=: a
             # task that raised runs again (one whose worker died is rescheduled anyway).
             futures = {client.submit(build_seed, job, key=f"motionspec-seed-{job['key']}",
@@ -656,7 +742,7 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
         "boxes": [{"key": b["key"], "seed": b["seed"], "box_file": rel(b["key"], "box"),
                    "reach_file": rel(b["key"], "reach"), "plan_file": rel(b["key"], "plan"),
                    "delta": b["delta"], "covered": b["covered"],
-                   "covered_centres": b["centres"],
+                   "covered_centres": b["centres"], "covered_probes": b["probes"],
                    "outer_hull": b["outer_hull"], "resumed": b["resumed"]}
                   for b in state.boxes],
         "failed": [{"key": f["key"], "seed": f["seed"], "reason": f["reason"]}
@@ -667,10 +753,13 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
             "grid_targets": len(state.grid),
             "cells": len(state.centres),
             "centres_covered": int(np.sum(state.centre_by >= 0)),
+            "probes": len(state.probes),
+            "probes_covered": int(np.sum(state.probe_by >= 0)),
             "meaning": "share of the grid targets over the ranges that some box's "
                        "Replanner (its certificate replayed) re-planned successfully: "
                        "every such motion is certified by its box; the centres of the "
-                       "grid's cells are probed the same way",
+                       "grid's cells and the probes (a Halton sequence over the ranges) "
+                       "are probed the same way",
         },
         "holes": holes.tolist(),
         "build": build,
@@ -727,14 +816,14 @@ class Atlas:
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
     and kept. When the other targets are the task's, the boxes come in two groups: first
-    those that re-planned corners or the centre of the grid cell holding the targets, most
-    of them first, then the others nearest first (on the kick's 80-box atlas the first box
-    tried re-planned 98.5 % of the targets re-planned at all this way, 95.6 % nearest
-    first); a box is tried only if some sub-box of its reach file has a guaranteed outer
-    enclosure (:func:`_outer`) holding the targets (a box without a reach file: its outer
-    hull). When other targets change, every box is tried, nearest first. "Nearest" is the
-    distance from the targets to the box's covered grid targets and cell centres and its
-    re-plannable samples (:meth:`solve` says from where each is solved).
+    those that re-planned corners, the centre or probes of the grid cell holding the
+    targets, most of them first, then the others nearest first (on the kick's 80-box atlas
+    the first box tried re-planned 98.5 % of the targets re-planned at all this way, 95.6 %
+    nearest first); a box is tried only if some sub-box of its reach file has a guaranteed
+    outer enclosure (:func:`_outer`) holding the targets (a box without a reach file: its
+    outer hull). When other targets change, every box is tried, nearest first. "Nearest"
+    is the distance from the targets to the box's covered grid targets, cell centres and
+    probes and its re-plannable samples (:meth:`solve` says from where each is solved).
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -758,25 +847,30 @@ class Atlas:
                                     for r in self.ranges])
         cells = grid_cells(self.points)
         centres = cell_centres(self.grid, self.points)
+        probes = probe_targets(self.ranges, int(doc["coverage"]["probes"]))
+        probe_cells = np.array([cell_of(u.tolist(), self.points)
+                                for u in _normalise(probes, self.ranges)], dtype=int)
         mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
-        centre_mask = np.zeros((len(self.boxes), len(cells)), dtype=bool)
-        # Per box, the normalised points that order the boxes (covered grid targets and cell
-        # centres, re-plannable samples), and its reach file's sub-boxes: their outer
-        # enclosures and enclosure centres by column (tests combine whole columns: numpy
-        # reduces a (rows, 2) array along its short axis slowly), and their centres in X.
+        # Per box and cell: how many of the cell's centre and probes the box re-planned.
+        inner = np.zeros((len(self.boxes), len(cells)), dtype=int)
+        # Per box, the normalised points that order the boxes (covered grid targets, cell
+        # centres and probes, re-plannable samples), and its reach file's sub-boxes.
         points: list[np.ndarray] = []
-        self._subs: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None] = []
+        self._subs: list[SubBoxes | None] = []
         for k, b in enumerate(self.boxes):
             idx = np.asarray(b["covered"], dtype=int)
             mid = np.asarray(b["covered_centres"], dtype=int)
+            probed = np.asarray(b["covered_probes"], dtype=int)
             for field_, at, n in (("covered", idx, len(self.grid)),
-                                  ("covered_centres", mid, len(cells))):
+                                  ("covered_centres", mid, len(cells)),
+                                  ("covered_probes", probed, len(probes))):
                 if at.size and at.max() >= n:  # the schema rules out negative ones
                     raise SpecError(Origin(str(folder / "atlas.json"), None,
                                            f"boxes[{k}].{field_}"), "indexes outside the grid",
                                     "rebuild it with motionspec atlas")
             mask[k, idx] = True
-            centre_mask[k, mid] = True
+            inner[k, mid] += 1
+            np.add.at(inner[k], probe_cells[probed], 1)
             reach_doc = self._reach_doc(b)
             samples = np.zeros((0, len(self.names)))
             if reach_doc is None:
@@ -784,14 +878,9 @@ class Atlas:
             else:
                 samples = np.asarray(reach_doc["replannable"]["samples"],
                                      dtype=float).reshape(-1, len(self.names))
-                lo, hi = _outer(reach_doc)
-                sub = reach_doc["sub_boxes"]
-                starts = 0.5 * (np.asarray(sub["parameters_lower"], dtype=float)
-                                + np.asarray(sub["parameters_upper"], dtype=float))
-                middle = _normalise(0.5 * (lo + hi), self.ranges)
-                self._subs.append((lo.T.copy(), hi.T.copy(), middle.T.copy(), starts))
-            points.append(_normalise(np.vstack([self.grid[idx], centres[mid], samples]),
-                                     self.ranges))
+                self._subs.append(SubBoxes.from_reach(reach_doc, self.ranges))
+            points.append(_normalise(np.vstack([self.grid[idx], centres[mid], probes[probed],
+                                                samples]), self.ranges))
         self.covered = self.grid[mask.any(axis=0)]
         # Every box's points stacked, each box's a contiguous block, so that one
         # np.minimum.reduceat gives each box's distance; a box without points gets one at
@@ -801,15 +890,14 @@ class Atlas:
         self._all_points_t = (np.vstack(blocks).T.copy() if blocks
                               else np.zeros((len(self.names), 0)))
         self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
-        self._cell_boxes = self._order_cells(mask[:, cells].sum(axis=2) + centre_mask,
-                                             centres)
+        self._cell_boxes = self._order_cells(mask[:, cells].sum(axis=2) + inner, centres)
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
 
-    def _order_cells(self, corners: np.ndarray, centres: np.ndarray) -> list[list[int]]:
+    def _order_cells(self, counts: np.ndarray, centres: np.ndarray) -> list[list[int]]:
         """Per grid cell (:func:`grid_cells`), the boxes that re-planned some of its
-        corners or its centre (``corners``: how many, boxes x cells): most first, then
-        nearest to the cell's centre (``centres``, SI), then box order."""
+        corners, its centre or its probes (``counts``: how many, boxes x cells): most first,
+        then nearest to the cell's centre (``centres``, SI), then box order."""
         if not len(self.boxes):
             return [[] for _ in centres]
         unit = _normalise(centres, self.ranges)
@@ -817,29 +905,21 @@ class Atlas:
                                              self._point_starts) for c in unit], axis=1)
         order = []
         for c in range(len(centres)):
-            boxes = np.flatnonzero(corners[:, c])
-            keys = np.lexsort((boxes, dist[boxes, c], -corners[boxes, c]))
+            boxes = np.flatnonzero(counts[:, c])
+            keys = np.lexsort((boxes, dist[boxes, c], -counts[boxes, c]))
             order.append(boxes[keys].tolist())
         return order
 
     def _holding(self, k: int, values: Sequence[float], unit: np.ndarray) -> int | None:
-        """Box ``k``'s sub-box (row of its reach file) whose enclosure holds the targets
-        ``values``, nearest its centre (of equally near ones, the first); -1 when no
-        enclosure holds them (the box re-plans none of them); None for a box without a reach
-        file whose outer hull holds them."""
+        """Box ``k``'s sub-box (:meth:`SubBoxes.holding`) whose enclosure holds the targets
+        ``values``; -1 when none does; None for a box without a reach file whose outer hull
+        holds them."""
         subs = self._subs[k]
         if subs is None:
             point = np.asarray(values)
             inside = np.all(point >= self.hulls[k][0]) and np.all(point <= self.hulls[k][1])
             return None if inside else -1
-        lo, hi, mid, _ = subs
-        holds = np.ones(lo.shape[1], dtype=bool)
-        for v, lo_v, hi_v in zip(values, lo, hi, strict=True):
-            holds &= (lo_v <= v) & (v <= hi_v)
-        rows = np.flatnonzero(holds)
-        if not rows.size:
-            return -1
-        return int(rows[np.argmin(_squared_distance(mid[:, rows], unit))])
+        return subs.holding(values, unit)
 
     def _reach_doc(self, box: dict[str, Any]) -> dict[str, Any] | None:
         path = self.folder / box["reach_file"]
@@ -953,25 +1033,18 @@ class Atlas:
         that reaches them; :class:`AtlasUnreachable` (exit 3) naming the nearest covered
         target otherwise.
 
-        The first box tried is solved from the centre of its sub-box that holds the
-        targets (nearer to them than X*: it reaches targets X* does not), then, if that
-        fails, from X* (what the build's coverage was measured from first: without it a
-        grid target its box covered from X* alone can fail); the others from X* only (a
-        failing SQP from X* gives up sooner)."""
+        Each box is solved once, from :meth:`SubBoxes.start` of its sub-box holding the
+        targets, as the build's :func:`cover` solved the targets it covered: every covered
+        grid target, centre and probe is re-planned (from X* when the box has no reach
+        file or the other targets are not the task's)."""
         full = self.full_targets(targets)
         tried = 0
         for k, sub in self._candidates(full):
             tried += 1
             replanner = self.replanner(k)
-            sol = None
-            if sub is not None and tried == 1:
-                subs = self._subs[k]
-                assert subs is not None  # a sub-box row only comes from a reach file
-                x0 = replanner.x_star.copy()
-                x0[replanner.index] = subs[3][sub]
-                sol = replanner.solve(full, x0)
-            if sol is None or (not sol.ok and tried == 1):
-                sol = replanner.solve(full)
+            subs = self._subs[k]
+            x0 = None if sub is None or subs is None else subs.start(replanner, sub, full)
+            sol = replanner.solve(full, x0)
             if sol.ok:
                 return AtlasSolution(self.boxes[k]["key"], self.folder /
                                      self.boxes[k]["box_file"], replanner, sol, tried)

@@ -756,7 +756,8 @@ def atlas(
     _out.print(f"coverage: {100 * cov['share']:.1f} % ({cov['covered']} of "
                f"{cov['grid_targets']} grid targets re-planned by a box whose certificate "
                f"was replayed); {len(doc['holes'])} holes; {cov['centres_covered']} of "
-               f"{cov['cells']} grid cells' centres re-planned")
+               f"{cov['cells']} grid cells' centres and {cov['probes_covered']} of "
+               f"{cov['probes']} probes re-planned")
     for hole in doc["holes"][:5]:
         _out.print("  hole: " + ", ".join(f"{r['name']} = {v:.4g}"
                                           for r, v in zip(doc["ranges"], hole, strict=True)))

@@ -30,6 +30,7 @@ from motionspec.atlas import (
     grid_cells,
     grid_targets,
     next_seeds,
+    probe_targets,
     seed_key,
 )
 from motionspec.errors import SpecError
@@ -76,6 +77,9 @@ def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
     centres = {c for b in doc["boxes"] for c in b["covered_centres"]}
     assert doc["coverage"]["cells"] == len(grid_cells([3, 3])) == 4
     assert doc["coverage"]["centres_covered"] == len(centres)
+    probes = {c for b in doc["boxes"] for c in b["covered_probes"]}
+    assert doc["coverage"]["probes"] == 2 * len(grid)
+    assert doc["coverage"]["probes_covered"] == len(probes)
     sha = doc["task"]["sha256"]
     for box in doc["boxes"]:
         assert box["key"] == seed_key(sha, box["seed"])
@@ -90,9 +94,17 @@ def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
 
 
 def test_covered_targets_replan_in_process(built: tuple[Path, dict, str]) -> None:
+    """Every grid target, cell centre and probe the build says a box covers is re-planned
+    by ``Atlas.solve`` (the build and the atlas solve from the same start)."""
     folder, doc, _ = built
     atlas = Atlas.from_dir(folder)
-    for target in atlas.covered:
+    centres = cell_centres(atlas.grid, atlas.points)
+    probes = probe_targets(atlas.ranges, doc["coverage"]["probes"])
+    covered = [atlas.grid[i] for b in doc["boxes"] for i in b["covered"]]
+    covered += [centres[i] for b in doc["boxes"] for i in b["covered_centres"]]
+    covered += [probes[i] for b in doc["boxes"] for i in b["covered_probes"]]
+    assert len(covered) >= len(doc["boxes"])  # each box covers its seed at least
+    for target in covered:
         found = atlas.solve(dict(zip(atlas.names, target.tolist(), strict=True)))
         assert found.solution.ok and found.solution.in_box
         assert found.replanner.recheck is not None  # trusted through the replay only
@@ -104,8 +116,8 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         built: tuple[Path, dict, str]) -> None:
     """``Atlas.solve`` tries exactly the boxes a test of every sub-box enclosure finds, each
     once, with a sub-box that holds the target (nearest its centre): first the boxes that
-    re-planned corners or the centre of the target's grid cell, most first; a target
-    outside every enclosure costs no solve."""
+    re-planned corners, the centre or probes of the target's grid cell, most first; a
+    target outside every enclosure costs no solve."""
     from motionspec.atlas import _outer, cell_of, grid_cells
 
     folder, doc, _ = built
@@ -122,6 +134,8 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
     covered = [set(b["covered"]) for b in doc["boxes"]]
     scale = np.array([r["upper"] - r["lower"] for r in doc["ranges"]])
     low = np.array([r["lower"] for r in doc["ranges"]])
+    probes = probe_targets(atlas.ranges, doc["coverage"]["probes"])
+    probe_cells = [cell_of(((p - low) / scale).tolist(), atlas.points) for p in probes]
     for point in points:
         full = atlas.full_targets(dict(zip(atlas.names, point.tolist(), strict=True)))
         holding = [np.flatnonzero(np.all((a <= point) & (point <= b), axis=1))
@@ -133,7 +147,9 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
             assert sub in holding[k]
         cell = cell_of(((point - low) / scale).tolist(), atlas.points)
         counts = [len(covered[k] & set(cells[cell].tolist()))
-                  + (cell in doc["boxes"][k]["covered_centres"]) for k in boxes]
+                  + (cell in doc["boxes"][k]["covered_centres"])
+                  + sum(probe_cells[i] == cell for i in doc["boxes"][k]["covered_probes"])
+                  for k in boxes]
         first = [c for c in counts if c]
         assert first == sorted(first, reverse=True) and counts[:len(first)] == first
     outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
@@ -173,7 +189,7 @@ def test_seeds_go_to_the_centres_no_box_replans() -> None:
     # Exact binary fractions (so that no tie of distances depends on rounding): index =
     # 5 * ia + ib; cells 4 x 4, c = 4 * ia + ib.
     grid = grid_targets(ranges, [5, 5])
-    state = _State(grid, cell_centres(grid, [5, 5]))
+    state = _State(grid, cell_centres(grid, [5, 5]), np.zeros((0, 2)))
     n = len(grid)
     assert state.targets.shape == (25 + 16, 2)
     assert state.targets[n + 5] == pytest.approx([0.375, 0.375])
@@ -194,6 +210,57 @@ def test_seeds_go_to_the_centres_no_box_replans() -> None:
     state.add({"status": "box", "covered": [], "centres": list(range(16)), "key": "r",
                "seed": {"a": 0.5, "b": 0.5}})
     assert next_seeds(state, state.targets, 0, 2) == []
+
+
+def test_then_the_probes_no_box_replans() -> None:
+    """Once no untried centre is uncovered, seeds go to the uncovered probes, nearest a
+    covered probe first, warm-started from the box covering it; their indices come after
+    the centres'. Every probe covered: the build is done."""
+    ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
+    grid = grid_targets(ranges, [5, 5])
+    centres = cell_centres(grid, [5, 5])
+    probes = np.array([[0.1, 0.1], [0.9, 0.9], [0.15, 0.1], [0.6, 0.6]])
+    state = _State(grid, centres, probes)
+    base = len(grid) + len(centres)
+    assert state.targets[base + 3] == pytest.approx([0.6, 0.6])
+    state.add({"status": "box", "covered": list(range(len(grid))), "centres": [],
+               "probes": [0], "key": "p", "seed": {"a": 0.0, "b": 0.0}})
+    state.add({"status": "box", "covered": [], "centres": list(range(len(centres))),
+               "probes": [1], "key": "q", "seed": {"a": 1.0, "b": 1.0}})
+    # Probe 2 is 0.05 from probe 0 (box 0's), probe 3 0.3 from probe 1 (box 1's); a
+    # round's picks two cells (0.5) apart, closer when too few are.
+    assert next_seeds(state, state.targets, 0, 1) == [(base + 2, 0)]
+    assert next_seeds(state, state.targets, 0, 2) == [(base + 2, 0), (base + 3, 1)]
+    state.tried.update({base + 2})
+    assert next_seeds(state, state.targets, 0, 2) == [(base + 3, 1)]
+    state.add({"status": "box", "covered": [], "centres": [], "probes": [2, 3], "key": "r",
+               "seed": {"a": 0.6, "b": 0.6}})
+    assert next_seeds(state, state.targets, 0, 2) == []
+
+
+def test_probe_targets() -> None:
+    """The probes: the Halton sequence without its first point (the lower corner), scaled
+    to the ranges, the same every time; a range of one value keeps it."""
+    from scipy.stats import qmc
+
+    ranges = [TargetRange("a", -1.0, 3.0), TargetRange("b", 2.0, 2.5)]
+    probes = probe_targets(ranges, 100)
+    assert probes.shape == (100, 2) and len(np.unique(probes, axis=0)) == 100
+    assert np.all(probes >= [-1.0, 2.0]) and np.all(probes <= [3.0, 2.5])
+    assert np.array_equal(probes, probe_targets(ranges, 100))
+    assert np.array_equal(probes[:10], probe_targets(ranges, 10))  # a prefix: same points
+    unit = qmc.Halton(d=2, scramble=False).random(4)
+    assert probes[0] == pytest.approx(unit[1] * [4.0, 0.5] + [-1.0, 2.0])
+    # Each axis a van der Corput sequence: with the lower corner, 2^k (3^k) points are the
+    # multiples of 2^-k (3^-k), each once.
+    for axis, base in ((0, 2), (1, 3)):
+        n = base ** 4
+        u = (probe_targets(ranges, n - 1)[:, axis] - ranges[axis].lower) / (
+            ranges[axis].upper - ranges[axis].lower)
+        assert sorted(np.rint(u * n).tolist()) == list(range(1, n))
+        assert np.allclose(u * n, np.rint(u * n), atol=1e-9)
+    flat = probe_targets([TargetRange("a", 0.0, 1.0), TargetRange("b", 5.0, 5.0)], 20)
+    assert np.all(flat[:, 1] == 5.0)
 
 
 def test_replan_inside_then_verify(built: tuple[Path, dict, str], tmp_path: Path) -> None:
@@ -348,8 +415,10 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
     assert key != seed_key(sha, seed, ["ball_contact"])
     grid = [[0.01, 0.03]]
     record = build_seed({"task": str(KICK), "folder": str(tmp_path), "key": key, "seed": seed,
-                         "initial": None, "box_seconds": 1.0, "names": ["ball.x", "ball.height"],
-                         "grid": grid, "centres": [], "equalities": ["ball_contact"],
+                         "initial": None, "box_seconds": 1.0,
+                         "ranges": [["ball.x", 0.0, 0.02], ["ball.height", 0.02, 0.04]],
+                         "grid": grid, "centres": [], "probes": [],
+                         "equalities": ["ball_contact"],
                          "parameters": parameters})
     assert record["status"] == "box", record
     box = read_json(tmp_path / "boxes" / f"{key}.box.json")
@@ -358,30 +427,38 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
     assert record["covered"] == [0]  # the seed's own target, through the replayed box
 
 
-def test_cover_retries_from_the_sub_box_holding_the_target() -> None:
-    """A grid target X* does not re-plan (the SQP stalls on a bound of the box) is solved
-    again from the centre of the sub-box whose enclosure holds it nearest its middle; one
-    outside every enclosure costs no solve."""
+def test_cover_solves_from_the_sub_box_holding_the_target() -> None:
+    """Each target inside some sub-box's enclosure is solved once, from the centre of the
+    sub-box that holds it nearest its middle (normalised over the ranges), or from X* if
+    X* meets it already: the start ``Atlas.solve`` takes; one outside every enclosure
+    costs no solve."""
     from types import SimpleNamespace
 
     from motionspec.atlas import cover
 
+    # Sub-boxes overlap on a in [1, 1.2]; in normalised units (a over 10, b over 1) a
+    # target at a = 1.15, b = 0.9 is nearer the second's middle (1.6, 0.5) than the
+    # first's (0.6, 0.5) only because b does not count more than a.
     reach_doc = {"sub_boxes": {
-        "outputs_lower": [[0.0, 0.0], [1.0, 0.0]], "outputs_upper": [[1.0, 1.0], [2.0, 1.0]],
+        "outputs_lower": [[0.0, 0.0], [1.0, 0.0]], "outputs_upper": [[1.2, 1.0], [2.2, 1.0]],
         "parameters_lower": [[10.0], [20.0]], "parameters_upper": [[12.0], [22.0]]}}
-    calls: list[tuple[float, float | None]] = []
+    calls: list[tuple[float, float]] = []
 
     def solve(targets, x0=None):
-        start = None if x0 is None else float(x0[1])
-        calls.append((targets["a"], start))
-        # Only the start in the second sub-box reaches targets beyond a = 1.5.
-        return SimpleNamespace(ok=targets["a"] < 1.5 or start == 21.0)
+        calls.append((targets["a"], float(x0[1])))
+        return SimpleNamespace(ok=float(x0[1]) == 21.0 or targets["a"] < 0.7)
+
+    def residuals(x, targets):  # X* is the motion of a = 0.3, b = 0.5
+        return np.array([targets["a"] - 0.3, targets["b"] - 0.5])
 
     replanner = SimpleNamespace(x_star=np.array([0.3, 11.0]), index=np.array([1]),
-                                solve=solve)
-    grid = np.array([[0.5, 0.5], [1.8, 0.5], [5.0, 0.5]])
-    assert cover(replanner, ["a", "b"], grid, reach_doc) == [0, 1]
-    assert calls == [(0.5, None), (1.8, None), (1.8, 21.0)]
+                                solve=solve, residuals=residuals)
+    ranges = [TargetRange("a", 0.0, 10.0), TargetRange("b", 0.0, 1.0)]
+    grid = np.array([[0.5, 0.5], [1.8, 0.5], [5.0, 0.5], [1.15, 0.9], [0.9, 0.5],
+                     [0.3, 0.5]])
+    assert cover(replanner, ranges, grid, reach_doc) == [0, 1, 3, 5]
+    assert calls == [(0.5, 11.0), (1.8, 21.0), (1.15, 21.0), (0.9, 11.0), (0.3, 11.0)]
+    assert replanner.x_star.tolist() == [0.3, 11.0]  # starts are copies
 
 
 def test_seeds_follow_the_coverage() -> None:
@@ -391,7 +468,7 @@ def test_seeds_follow_the_coverage() -> None:
     a round's picks do not count the targets an earlier pick is expected to cover."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 1.0)]
     grid = grid_targets(ranges, [11, 11])  # index = 11 * ia + ib
-    state = _State(grid, cell_centres(grid, [11, 11]))
+    state = _State(grid, cell_centres(grid, [11, 11]), np.zeros((0, 2)))
     first = 60  # (0.5, 0.5)
     seeds = next_seeds(state, state.targets, first, 2)
     assert seeds[0] == (first, None) and seeds[1][1] is None
