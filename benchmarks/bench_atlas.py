@@ -122,9 +122,9 @@ def report_replan(rep: dict) -> None:
           f"{rep['atlas_load_s']:.1f} s; load {_load()}")
 
 
-def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
+def replan_targets(folder: Path, n: int, warmup: int, verify: int, seed: int = 0) -> dict:
     """Success, certification checks and warm latency of ``Atlas.solve`` at ``n`` uniform
-    targets of the range."""
+    targets of the range (drawn with ``seed``)."""
     from motionspec.atlas import Atlas
     from motionspec.replan import RESIDUAL_TOL
 
@@ -133,7 +133,7 @@ def replan_targets(folder: Path, n: int, warmup: int, verify: int) -> dict:
     for k in range(len(atlas.boxes)):
         atlas.replanner(k)  # warm: every box's certificate replayed, solver built
     load_s = time.perf_counter() - t0
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     lo = np.array([r.lower for r in atlas.ranges])
     hi = np.array([r.upper for r in atlas.ranges])
     targets = rng.uniform(lo, hi, size=(n, len(lo)))
@@ -213,6 +213,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--targets", type=int, default=1000)
     ap.add_argument("--warmup", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="random seed of the uniform re-planning targets")
     ap.add_argument("--verify", type=int, default=2)
     ap.add_argument("--scale-boxes", type=int, default=4)
     ap.add_argument("--kill-after", type=float, default=45.0)
@@ -226,7 +228,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="write the raw numbers here")
     args = ap.parse_args()
     if args.atlas is not None:
-        rep = replan_targets(args.atlas, args.targets, args.warmup, args.verify)
+        rep = replan_targets(args.atlas, args.targets, args.warmup, args.verify, args.seed)
         report_replan(rep)
         if args.json:
             args.json.write_text(json.dumps({"replan": rep}, indent=1, default=str) + "\n")
@@ -247,7 +249,7 @@ def main() -> None:
                       task=args.task)
             rows.append(_row(f"{Path(args.task).stem} atlas, {args.workers} workers"
                              + (f", keeping {args.equalities}" if keep else ""), r))
-            rep = replan_targets(folder, args.targets, args.warmup, args.verify)
+            rep = replan_targets(folder, args.targets, args.warmup, args.verify, args.seed)
             raw["coverage"] = {"build": {k: v for k, v in r.items() if k != "doc"},
                                "atlas": r["doc"]["coverage"], "replan": rep}
             report_replan(rep)

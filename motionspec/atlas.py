@@ -84,7 +84,7 @@ GRID_POINTS = {1: 101, 2: 31, 3: 10}
 REACH_SAMPLES = 200
 REACH_SPLITS = 10
 #: Probes of the cracks (:func:`probe_targets`) per grid target.
-PROBES_PER_GRID_TARGET = 2
+PROBES_PER_GRID_TARGET = 4
 #: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
 RETRIES = 2
 
@@ -139,16 +139,6 @@ def cell_centres(grid: np.ndarray, points: Sequence[int]) -> np.ndarray:
     """The centre of each cell of ``grid`` (:func:`grid_targets` over ``points``), as
     targets, in :func:`grid_cells`' order."""
     return grid[grid_cells(points)].mean(axis=1)
-
-
-def cell_of(unit: Sequence[float], points: Sequence[int]) -> int:
-    """The grid cell holding a target (normalised: 0 .. 1 over each range; clipped), in
-    :func:`grid_cells`' order."""
-    cell = 0
-    for u, n in zip(unit, points, strict=True):
-        cells = max(n - 1, 1)
-        cell = cell * cells + min(max(math.floor(u * (n - 1)), 0), cells - 1)
-    return cell
 
 
 def probe_targets(ranges: Sequence[TargetRange], count: int) -> np.ndarray:
@@ -816,14 +806,16 @@ class Atlas:
     The per-box :class:`~motionspec.replan.Replanner` is built on first use, by
     :meth:`Replanner.from_file` (the box's certificate replayed, cached by content hash),
     and kept. When the other targets are the task's, the boxes come in two groups: first
-    those that re-planned corners, the centre or probes of the grid cell holding the
-    targets, most of them first, then the others nearest first (on the kick's 80-box atlas
-    the first box tried re-planned 98.5 % of the targets re-planned at all this way, 95.6 %
-    nearest first); a box is tried only if some sub-box of its reach file has a guaranteed
-    outer enclosure (:func:`_outer`) holding the targets (a box without a reach file: its
-    outer hull). When other targets change, every box is tried, nearest first. "Nearest"
-    is the distance from the targets to the box's covered grid targets, cell centres and
-    probes and its re-plannable samples (:meth:`solve` says from where each is solved).
+    those that covered targets (grid targets, cell centres, probes) within half a grid cell
+    of the requested ones, most of them first (:meth:`_voted`), then the others nearest
+    first. On the kick's 130-box atlas, 4 x 1,000 uniform targets, the first box tried
+    re-planned 98.5 % of the targets re-planned at all this way, with a p99 of 2.2 ms
+    (ranked by the corners, centre and probes of the target's grid cell a box covered:
+    97.0 %, 2.9 ms; nearest first: 93.2 %, 3.3 ms). A box is tried only if some sub-box of
+    its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets (a
+    box without a reach file: its outer hull). When other targets change, every box is
+    tried, nearest first. "Nearest" is the distance from the targets to the box's covered
+    targets and its re-plannable samples (:meth:`solve` says from where each is solved).
     """
 
     def __init__(self, folder: Path, doc: dict[str, Any], task: Any,
@@ -845,32 +837,27 @@ class Atlas:
         self._norm_lo = np.array([r.lower for r in self.ranges])
         self._norm_span = np.array([r.upper - r.lower if r.upper > r.lower else 1.0
                                     for r in self.ranges])
-        cells = grid_cells(self.points)
         centres = cell_centres(self.grid, self.points)
         probes = probe_targets(self.ranges, int(doc["coverage"]["probes"]))
-        probe_cells = np.array([cell_of(u.tolist(), self.points)
-                                for u in _normalise(probes, self.ranges)], dtype=int)
         mask = np.zeros((len(self.boxes), len(self.grid)), dtype=bool)
-        # Per box and cell: how many of the cell's centre and probes the box re-planned.
-        inner = np.zeros((len(self.boxes), len(cells)), dtype=int)
-        # Per box, the normalised points that order the boxes (covered grid targets, cell
-        # centres and probes, re-plannable samples), and its reach file's sub-boxes.
+        # Per box, the normalised points that order the boxes: the targets it covered (grid
+        # targets, cell centres, probes), then its re-plannable samples; and its reach
+        # file's sub-boxes.
         points: list[np.ndarray] = []
+        covered: list[np.ndarray] = []
         self._subs: list[SubBoxes | None] = []
         for k, b in enumerate(self.boxes):
             idx = np.asarray(b["covered"], dtype=int)
             mid = np.asarray(b["covered_centres"], dtype=int)
             probed = np.asarray(b["covered_probes"], dtype=int)
             for field_, at, n in (("covered", idx, len(self.grid)),
-                                  ("covered_centres", mid, len(cells)),
+                                  ("covered_centres", mid, len(centres)),
                                   ("covered_probes", probed, len(probes))):
                 if at.size and at.max() >= n:  # the schema rules out negative ones
                     raise SpecError(Origin(str(folder / "atlas.json"), None,
                                            f"boxes[{k}].{field_}"), "indexes outside the grid",
                                     "rebuild it with motionspec atlas")
             mask[k, idx] = True
-            inner[k, mid] += 1
-            np.add.at(inner[k], probe_cells[probed], 1)
             reach_doc = self._reach_doc(b)
             samples = np.zeros((0, len(self.names)))
             if reach_doc is None:
@@ -879,9 +866,17 @@ class Atlas:
                 samples = np.asarray(reach_doc["replannable"]["samples"],
                                      dtype=float).reshape(-1, len(self.names))
                 self._subs.append(SubBoxes.from_reach(reach_doc, self.ranges))
-            points.append(_normalise(np.vstack([self.grid[idx], centres[mid], probes[probed],
-                                                samples]), self.ranges))
+            covered.append(_normalise(np.vstack([self.grid[idx], centres[mid],
+                                                 probes[probed]]), self.ranges))
+            points.append(np.vstack([covered[-1], _normalise(samples, self.ranges)]))
         self.covered = self.grid[mask.any(axis=0)]
+        # Every covered target, normalised, by column, with the box that covered it.
+        self._covered_t = (np.vstack(covered).T.copy() if covered
+                           else np.zeros((len(self.names), 0)))
+        self._covered_box = np.repeat(np.arange(len(covered), dtype=int),
+                                      [len(c) for c in covered])
+        # Half a grid cell (normalised): the neighbourhood whose covered targets vote.
+        self._radius = 0.5 / max([n - 1 for n in self.points if n > 1], default=1)
         # Every box's points stacked, each box's a contiguous block, so that one
         # np.minimum.reduceat gives each box's distance; a box without points gets one at
         # infinity (reduceat needs non-empty blocks), which makes it last.
@@ -890,25 +885,25 @@ class Atlas:
         self._all_points_t = (np.vstack(blocks).T.copy() if blocks
                               else np.zeros((len(self.names), 0)))
         self._point_starts = np.cumsum([0] + [len(b) for b in blocks[:-1]]).astype(int)
-        self._cell_boxes = self._order_cells(mask[:, cells].sum(axis=2) + inner, centres)
         self._replanners: dict[int, Any] = {}
         self._lock = threading.Lock()
 
-    def _order_cells(self, counts: np.ndarray, centres: np.ndarray) -> list[list[int]]:
-        """Per grid cell (:func:`grid_cells`), the boxes that re-planned some of its
-        corners, its centre or its probes (``counts``: how many, boxes x cells): most first,
-        then nearest to the cell's centre (``centres``, SI), then box order."""
-        if not len(self.boxes):
-            return [[] for _ in centres]
-        unit = _normalise(centres, self.ranges)
-        dist = np.stack([np.minimum.reduceat(_squared_distance(self._all_points_t, c),
-                                             self._point_starts) for c in unit], axis=1)
-        order = []
-        for c in range(len(centres)):
-            boxes = np.flatnonzero(counts[:, c])
-            keys = np.lexsort((boxes, dist[boxes, c], -counts[boxes, c]))
-            order.append(boxes[keys].tolist())
-        return order
+    def _voted(self, unit: np.ndarray) -> list[int]:
+        """The boxes that covered targets (grid targets, cell centres, probes) within
+        :attr:`_radius` of the normalised targets ``unit`` (in every range): most of them
+        first, then the one with the nearest such target, then box order."""
+        near = np.ones(self._covered_t.shape[1], dtype=bool)
+        for column, v in zip(self._covered_t, unit, strict=True):
+            near &= np.abs(column - v) <= self._radius
+        rows = np.flatnonzero(near)
+        if not rows.size:
+            return []
+        boxes = self._covered_box[rows]
+        counts = np.bincount(boxes, minlength=len(self.boxes))
+        nearest = np.full(len(self.boxes), np.inf)
+        np.minimum.at(nearest, boxes, _squared_distance(self._covered_t[:, rows], unit))
+        voted = np.flatnonzero(counts)
+        return voted[np.lexsort((voted, nearest[voted], -counts[voted]))].tolist()
 
     def _holding(self, k: int, values: Sequence[float], unit: np.ndarray) -> int | None:
         """Box ``k``'s sub-box (:meth:`SubBoxes.holding`) whose enclosure holds the targets
@@ -995,7 +990,7 @@ class Atlas:
         if any(full[n] != v for n, v in self._other_defaults):
             yield from ((k, None) for k in self._nearest_first(range(len(self.boxes)), unit))
             return
-        first = self._cell_boxes[cell_of(unit.tolist(), self.points)] if self.boxes else []
+        first = self._voted(unit)
 
         def boxes() -> Iterator[int]:  # the others ordered only once the first are tried
             yield from first

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from motionspec.atlas import (
+    PROBES_PER_GRID_TARGET,
     Atlas,
     AtlasUnreachable,
     TargetRange,
@@ -78,7 +79,7 @@ def test_local_cluster_build(built: tuple[Path, dict, str]) -> None:
     assert doc["coverage"]["cells"] == len(grid_cells([3, 3])) == 4
     assert doc["coverage"]["centres_covered"] == len(centres)
     probes = {c for b in doc["boxes"] for c in b["covered_probes"]}
-    assert doc["coverage"]["probes"] == 2 * len(grid)
+    assert doc["coverage"]["probes"] == PROBES_PER_GRID_TARGET * len(grid)
     assert doc["coverage"]["probes_covered"] == len(probes)
     sha = doc["task"]["sha256"]
     for box in doc["boxes"]:
@@ -112,13 +113,23 @@ def test_covered_targets_replan_in_process(built: tuple[Path, dict, str]) -> Non
     assert len(atlas._replanners) <= len(doc["boxes"])
 
 
+def _covered_targets(atlas: Atlas, doc: dict) -> list[np.ndarray]:
+    """Per box, the targets it covered (grid targets, cell centres, probes), normalised."""
+    centres = cell_centres(atlas.grid, atlas.points)
+    probes = probe_targets(atlas.ranges, doc["coverage"]["probes"])
+    low = np.array([r.lower for r in atlas.ranges])
+    span = np.array([r.upper - r.lower for r in atlas.ranges])
+    return [(np.vstack([atlas.grid[b["covered"]], centres[b["covered_centres"]],
+                        probes[b["covered_probes"]]]) - low) / span for b in doc["boxes"]]
+
+
 def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         built: tuple[Path, dict, str]) -> None:
     """``Atlas.solve`` tries exactly the boxes a test of every sub-box enclosure finds, each
     once, with a sub-box that holds the target (nearest its centre): first the boxes that
-    re-planned corners, the centre or probes of the target's grid cell, most first; a
-    target outside every enclosure costs no solve."""
-    from motionspec.atlas import _outer, cell_of, grid_cells
+    covered targets within half a grid cell, most first; a target outside every enclosure
+    costs no solve."""
+    from motionspec.atlas import _outer
 
     folder, doc, _ = built
     atlas = Atlas.from_dir(folder)
@@ -130,12 +141,11 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
     points = np.vstack([lo, hi, 0.5 * (lo + hi),  # enclosures' corners are inside them
                         rng.uniform(lo.min(axis=0) - span, hi.max(axis=0) + span,
                                     size=(200, len(atlas.names)))])
-    cells = grid_cells(atlas.points)
-    covered = [set(b["covered"]) for b in doc["boxes"]]
+    covered = _covered_targets(atlas, doc)
     scale = np.array([r["upper"] - r["lower"] for r in doc["ranges"]])
     low = np.array([r["lower"] for r in doc["ranges"]])
-    probes = probe_targets(atlas.ranges, doc["coverage"]["probes"])
-    probe_cells = [cell_of(((p - low) / scale).tolist(), atlas.points) for p in probes]
+    half = 0.5 / (max(atlas.points) - 1)
+    voted = 0
     for point in points:
         full = atlas.full_targets(dict(zip(atlas.names, point.tolist(), strict=True)))
         holding = [np.flatnonzero(np.all((a <= point) & (point <= b), axis=1))
@@ -145,13 +155,13 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         assert sorted(boxes) == [k for k, rows in enumerate(holding) if rows.size]
         for k, sub in found:
             assert sub in holding[k]
-        cell = cell_of(((point - low) / scale).tolist(), atlas.points)
-        counts = [len(covered[k] & set(cells[cell].tolist()))
-                  + (cell in doc["boxes"][k]["covered_centres"])
-                  + sum(probe_cells[i] == cell for i in doc["boxes"][k]["covered_probes"])
+        unit = (point - low) / scale
+        counts = [int(np.sum(np.max(np.abs(covered[k] - unit), axis=1) <= half))
                   for k in boxes]
         first = [c for c in counts if c]
         assert first == sorted(first, reverse=True) and counts[:len(first)] == first
+        voted += bool(first)
+    assert voted  # some targets near covered ones
     outside = {n: float(v) for n, v in zip(atlas.names, hi.max(axis=0) + span, strict=True)}
     with pytest.raises(AtlasUnreachable, match=r"\(0 of \d+ tried"):
         atlas.solve(outside)
@@ -159,24 +169,39 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         atlas.solve({atlas.names[0]: float("nan")})
 
 
-def test_grid_cells_and_the_cell_of_a_target() -> None:
-    """Cells list their corners' grid indices (first range slowest, as the grid); a
-    target falls in the cell whose corners bracket it, clipped into the range; a range of
-    one point adds no corner."""
-    from motionspec.atlas import cell_of
+def test_boxes_voted_by_their_covered_targets_nearby() -> None:
+    """The first boxes tried: those with covered targets within half a grid cell of the
+    request in every range (normalised), most first, then the nearest such target, then
+    box order; none near: none first."""
+    atlas = Atlas.__new__(Atlas)  # only the index: no folder, task or box behind it
+    atlas.boxes = [{}, {}, {}, {}]
+    atlas._radius = 0.05
+    points = {0: [[0.50, 0.50], [0.54, 0.46]],           # two near (0.5, 0.5)
+              1: [[0.52, 0.52], [0.48, 0.53], [0.5, 0.45]],  # three near
+              2: [[0.46, 0.50], [0.9, 0.9]],             # one near, nearer than box 3's
+              3: [[0.5, 0.549], [0.56, 0.5]]}            # one near (0.049 away), one not
+    atlas._covered_t = np.vstack([points[k] for k in range(4)]).T.copy()
+    atlas._covered_box = np.repeat(np.arange(4), [len(points[k]) for k in range(4)])
+    assert atlas._voted(np.array([0.5, 0.5])) == [1, 0, 2, 3]
+    assert atlas._voted(np.array([0.9, 0.86])) == [2]
+    assert atlas._voted(np.array([0.2, 0.2])) == []
 
+
+def test_grid_cells_and_their_centres() -> None:
+    """Cells list their corners' grid indices (first range slowest, as the grid), each
+    corner set a square of neighbouring grid targets; a range of one point adds no
+    corner; a cell's centre is its corners' mean."""
     ranges = [TargetRange("a", 0.0, 1.0), TargetRange("b", 0.0, 2.0)]
     points = [3, 5]
     grid = grid_targets(ranges, points)
     cells = grid_cells(points)
     assert cells.shape == (2 * 4, 4)
-    rng = np.random.default_rng(1)
-    for target in rng.uniform([-0.2, -0.2], [1.2, 2.2], size=(200, 2)):
-        unit = np.clip(target / np.array([1.0, 2.0]), 0, 1)
-        corners = grid[cells[cell_of(unit.tolist(), points)]]
-        clipped = np.clip(target, [0.0, 0.0], [1.0, 2.0])
-        assert np.all(corners.min(axis=0) <= clipped) and np.all(clipped <= corners.max(axis=0))
+    for corners in grid[cells]:
         assert np.all(corners.max(axis=0) - corners.min(axis=0) == pytest.approx([0.5, 0.5]))
+    assert len({tuple(sorted(c)) for c in cells.tolist()}) == len(cells)
+    centres = cell_centres(grid, points)
+    assert centres[0] == pytest.approx([0.25, 0.25]) and centres[-1] == pytest.approx(
+        [0.75, 1.75])
     assert grid_cells([4, 1]).tolist() == [[0, 1], [1, 2], [2, 3]]
 
 
