@@ -85,6 +85,10 @@ REACH_SAMPLES = 200
 REACH_SPLITS = 10
 #: Probes of the cracks (:func:`probe_targets`) per grid target.
 PROBES_PER_GRID_TARGET = 4
+#: At most this many grid targets (and this many probes per grid target): the build and
+#: every reader hold them in memory.
+MAX_GRID_TARGETS = 1_000_000
+MAX_PROBES_PER_GRID_TARGET = 16
 #: Retries of a seed task whose worker raised (a worker that dies is rescheduled by Dask).
 RETRIES = 2
 
@@ -594,6 +598,10 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     start = time.perf_counter()
     task = load_task(task_path)
     check_ranges(ranges, task.targets)
+    points = list(points or default_points(ranges))
+    if math.prod(points) > MAX_GRID_TARGETS:
+        raise SpecError("--grid", f"{math.prod(points)} grid targets in all: at most "
+                        f"{MAX_GRID_TARGETS:,}", "give fewer --grid points per range")
     problem = compile_task(task)
     # Bad box parameters are bad input before any cluster starts (auto ones are checked by
     # picking them at the initial guess; each seed picks its own at its X*).
@@ -606,7 +614,6 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     equalities = sorted(equalities) if equalities else None
     say("compiling the task's kernels once, into the kernel cache the workers load from")
     build_kernels(problem.point_function, task.solver.compile)
-    points = list(points or default_points(ranges))
     grid = grid_targets(ranges, points)
     state = _State(grid, cell_centres(grid, points),
                    probe_targets(ranges, PROBES_PER_GRID_TARGET * len(grid)))
@@ -777,6 +784,27 @@ def _validate(doc: Any, where: str) -> None:
                         "rebuild it with motionspec atlas")
 
 
+def _check_sizes(doc: dict[str, Any], where: str) -> None:
+    """The counts of ``coverage`` are those its ranges give, within the size limits: an
+    edited count would otherwise make a reader allocate whatever it says."""
+    points = [int(r["points"]) for r in doc["ranges"]]
+    cov = doc["coverage"]
+    grid, cells = math.prod(points), math.prod(max(n - 1, 1) for n in points)
+    for name, value, expected in (("grid_targets", cov["grid_targets"], grid),
+                                  ("cells", cov["cells"], cells)):
+        if value != expected:
+            raise SpecError(Origin(where, None, f"coverage.{name}"),
+                            f"is {value}, but the ranges' points give {expected}",
+                            "rebuild it with motionspec atlas")
+    if grid > MAX_GRID_TARGETS:
+        raise SpecError(Origin(where, None, "ranges"), f"give {grid} grid targets (at most "
+                        f"{MAX_GRID_TARGETS})", "rebuild it with fewer --grid points")
+    if cov["probes"] > MAX_PROBES_PER_GRID_TARGET * grid:
+        raise SpecError(Origin(where, None, "coverage.probes"),
+                        f"{cov['probes']} is more than {MAX_PROBES_PER_GRID_TARGET} per grid "
+                        "target", "rebuild it with motionspec atlas")
+
+
 # ------------------------------------------------------------------------ re-planning
 
 
@@ -942,6 +970,7 @@ class Atlas:
                             "build one with motionspec atlas TASK --range ... -o DIR")
         doc = load_json_file(path, "atlas file", "rebuild it with motionspec atlas")
         _validate(doc, str(path))
+        _check_sizes(doc, str(path))
         task_file = (folder / doc["task"]["file"]).resolve()
         if not task_file.is_file():
             raise SpecError(Origin(str(path), None, "task.file"), f"{task_file} not found",

@@ -718,8 +718,9 @@ def atlas(
 
     The coverage is the share of a grid of targets over the ranges that some box's
     re-planner (its certificate replayed) re-plans: each such motion is certified. Once
-    every grid target is covered, seeds go to the centres of grid cells that no box
-    re-plans (cracks between the boxes' patches of targets).
+    every grid target is covered, seeds go to the centres of grid cells, then to the
+    probes (a Halton sequence over the ranges), that no box re-plans (cracks between the
+    boxes' patches of targets).
     """
     from motionspec.atlas import build_atlas, check_ranges
     from motionspec.spec import load_task

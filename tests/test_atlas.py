@@ -317,6 +317,41 @@ def test_replan_outside_exits_3(built: tuple[Path, dict, str], tmp_path: Path) -
     assert not out.exists()
 
 
+@pytest.mark.parametrize(("field", "value", "says"), [
+    ("probes", 10 ** 12, "coverage.probes: 1000000000000 is more than 16 per grid target"),
+    ("grid_targets", 10, "coverage.grid_targets: is 10, but the ranges' points give 9"),
+    ("cells", 5, "coverage.cells: is 5, but the ranges' points give 4"),
+])
+def test_edited_counts_are_refused(built: tuple[Path, dict, str], tmp_path: Path,
+                                   field: str, value: int, says: str) -> None:
+    """An atlas.json whose counts disagree with its ranges (or would make a reader hold a
+    trillion probes) is refused with one line, before any box is opened."""
+    source, doc, _ = built
+    folder = source.parent / f"edited-{field}"  # beside it: the relative paths stay valid
+    subprocess.run(["cp", "-r", str(source), str(folder)], check=True)
+    edited = json.loads((folder / "atlas.json").read_text())
+    edited["coverage"][field] = value
+    (folder / "atlas.json").write_text(json.dumps(edited))
+    out = tmp_path / "replanned.json"
+    target = doc["boxes"][0]["seed"]
+    run = _motionspec("replan", str(folder), *[f"--set={n}={v!r}" for n, v in target.items()],
+                      "-o", str(out), timeout=120)
+    assert run.returncode == 2, run.stderr[-2000:]
+    errors = _error_lines(run)
+    assert len(errors) == 1 and says in errors[0], run.stderr
+    assert not out.exists()
+
+
+def test_too_many_grid_targets(tmp_path: Path) -> None:
+    out = tmp_path / "atlas"
+    run = _motionspec("atlas", str(KICK), *RANGES, "--grid", "5000", "-o", str(out),
+                      timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.count("\n") == 1, run.stderr
+    assert "--grid: 25000000 grid targets in all: at most 1,000,000" in run.stderr
+    assert not out.exists()
+
+
 def test_show_draws_the_coverage_map(built: tuple[Path, dict, str], tmp_path: Path) -> None:
     folder, _, _ = built
     run = _motionspec("show", str(folder), "-o", str(tmp_path / "figs"), "--html",
