@@ -332,18 +332,17 @@ class SubBoxes:
         return int(rows[np.argmin(_squared_distance(self.middle[:, rows], unit))])
 
     def start(self, replanner: Any, row: int, targets: Mapping[str, float]) -> np.ndarray:
-        """Where to solve ``targets`` from: X* if it meets them already (the box's own
-        seed: with fewer parameters than equality components, only X* may), else X* with
+        """Where to solve ``targets`` from: X* if they are the box's own (X* is their
+        motion; with fewer parameters than equality components, only X* may reach them
+        exactly), else X* with
         the box's parameters at the centre of sub-box ``row``, nearer to the targets it
         holds than X*, which sits on a bound along the box's one-sided axes (there the SQP
         can stall in its first step although a motion of the box reaches the target). On
         the kick's 102-box atlas, 1,000 uniform targets: from sub-box centres in every box,
         986 re-planned and a p99 of 2.5 ms; from X* in every box, 957; from the centre then
         X* in the first box only, 983 and 3.7 ms."""
-        from motionspec.replan import RESIDUAL_TOL
-
         x0 = replanner.x_star.copy()
-        if np.max(np.abs(replanner.residuals(x0, targets)), initial=0.0) <= RESIDUAL_TOL:
+        if np.array_equal(replanner.target_vector(targets), replanner.target_vector()):
             return np.asarray(x0)
         x0[replanner.index] = self.starts[row]
         return np.asarray(x0)
@@ -808,6 +807,65 @@ def _check_sizes(doc: dict[str, Any], where: str) -> None:
 # ------------------------------------------------------------------------ re-planning
 
 
+@dataclass(frozen=True)
+class NearIndex:
+    """Points of [0, 1]^d (normalised targets, by column) bucketed on a lattice of cells a
+    little wider than ``radius``, so that the points within ``radius`` of a target (in
+    every coordinate) are found among the 3^d cells around it, not among all points: on
+    the kick's 152-box atlas (23,881 covered targets) the scan of all took 0.1 ms."""
+
+    points: np.ndarray  # (d, n)
+    radius: float
+    width: float
+    shape: tuple[int, ...]
+    order: np.ndarray  # point indices, by cell
+    starts: np.ndarray  # cell c holds order[starts[c]:starts[c + 1]]
+
+    @classmethod
+    def build(cls, points: np.ndarray, radius: float) -> NearIndex:
+        """The index of ``points`` (d x n, each in [0, 1]) for queries of ``radius``."""
+        # Wider than the radius by far more than rounding: a point within the radius is
+        # then at most one cell away from the target's, whatever the rounding of the
+        # divisions.
+        width = radius * (1 + 1e-6)
+        shape = tuple([int(1.0 / width) + 1] * points.shape[0])
+        keys = cls._keys(points, width, shape)
+        order = np.argsort(keys, kind="stable")
+        starts = np.searchsorted(keys[order], np.arange(math.prod(shape) + 1))
+        return cls(points, radius, width, shape, order, starts)
+
+    @staticmethod
+    def _cells(points: np.ndarray, width: float, shape: Sequence[int]) -> np.ndarray:
+        cells = np.floor(points / width).astype(np.int64)
+        return np.clip(cells, 0, np.array(shape)[:, None] - 1)
+
+    @classmethod
+    def _keys(cls, points: np.ndarray, width: float, shape: Sequence[int]) -> np.ndarray:
+        return np.ravel_multi_index(cls._cells(points, width, shape), tuple(shape))
+
+    def within(self, unit: Sequence[float]) -> np.ndarray:
+        """Indices of the points within :attr:`radius` of ``unit`` in every coordinate."""
+        # Plain Python on the few cells (a query is a few dozen microseconds of overhead
+        # otherwise). A target outside [0, 1] is clipped to the cells at the border: the
+        # points there are still tested exactly below.
+        cell = [min(max(math.floor(v / self.width), 0), n - 1)
+                for v, n in zip(unit, self.shape, strict=True)]
+        *head, last = [range(max(c - 1, 0), min(c + 2, n))
+                       for c, n in zip(cell, self.shape, strict=True)]
+        slices = []
+        for lead in itertools.product(*head):  # the last axis's cells are contiguous
+            key = 0
+            for c, n in zip(lead, self.shape, strict=False):
+                key = key * n + c
+            key *= self.shape[-1]
+            slices.append(self.order[self.starts[key + last[0]]:self.starts[key + last[-1] + 1]])
+        rows = slices[0] if len(slices) == 1 else np.concatenate(slices)
+        near = np.ones(len(rows), dtype=bool)
+        for column, v in zip(self.points[:, rows], unit, strict=True):
+            near &= np.abs(column - v) <= self.radius
+        return rows[near]
+
+
 class AtlasUnreachable(UnreachableError):
     """No box of the atlas re-plans the targets (exit code 3); ``nearest`` is the nearest
     covered grid target, if any."""
@@ -904,7 +962,8 @@ class Atlas:
         self._covered_box = np.repeat(np.arange(len(covered), dtype=int),
                                       [len(c) for c in covered])
         # Half a grid cell (normalised): the neighbourhood whose covered targets vote.
-        self._radius = 0.5 / max([n - 1 for n in self.points if n > 1], default=1)
+        self._near = NearIndex.build(
+            self._covered_t, 0.5 / max([n - 1 for n in self.points if n > 1], default=1))
         # Every box's points stacked, each box's a contiguous block, so that one
         # np.minimum.reduceat gives each box's distance; a box without points gets one at
         # infinity (reduceat needs non-empty blocks), which makes it last.
@@ -918,20 +977,17 @@ class Atlas:
 
     def _voted(self, unit: np.ndarray) -> list[int]:
         """The boxes that covered targets (grid targets, cell centres, probes) within
-        :attr:`_radius` of the normalised targets ``unit`` (in every range): most of them
+        half a grid cell of the normalised targets ``unit`` (in every range): most of them
         first, then the one with the nearest such target, then box order."""
-        near = np.ones(self._covered_t.shape[1], dtype=bool)
-        for column, v in zip(self._covered_t, unit, strict=True):
-            near &= np.abs(column - v) <= self._radius
-        rows = np.flatnonzero(near)
-        if not rows.size:
-            return []
-        boxes = self._covered_box[rows]
-        counts = np.bincount(boxes, minlength=len(self.boxes))
-        nearest = np.full(len(self.boxes), np.inf)
-        np.minimum.at(nearest, boxes, _squared_distance(self._covered_t[:, rows], unit))
-        voted = np.flatnonzero(counts)
-        return voted[np.lexsort((voted, nearest[voted], -counts[voted]))].tolist()
+        rows = self._near.within(unit)
+        counts: dict[int, int] = {}
+        nearest: dict[int, float] = {}
+        for k, dist in zip(self._covered_box[rows].tolist(),
+                           _squared_distance(self._covered_t[:, rows], unit).tolist(),
+                           strict=True):
+            counts[k] = counts.get(k, 0) + 1
+            nearest[k] = min(nearest.get(k, math.inf), dist)
+        return sorted(counts, key=lambda k: (-counts[k], nearest[k], k))
 
     def _holding(self, k: int, values: Sequence[float], unit: np.ndarray) -> int | None:
         """Box ``k``'s sub-box (:meth:`SubBoxes.holding`) whose enclosure holds the targets

@@ -20,11 +20,14 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from motionspec.atlas import (
     PROBES_PER_GRID_TARGET,
     Atlas,
     AtlasUnreachable,
+    NearIndex,
     TargetRange,
     _State,
     cell_centres,
@@ -175,16 +178,35 @@ def test_boxes_voted_by_their_covered_targets_nearby() -> None:
     box order; none near: none first."""
     atlas = Atlas.__new__(Atlas)  # only the index: no folder, task or box behind it
     atlas.boxes = [{}, {}, {}, {}]
-    atlas._radius = 0.05
     points = {0: [[0.50, 0.50], [0.54, 0.46]],           # two near (0.5, 0.5)
               1: [[0.52, 0.52], [0.48, 0.53], [0.5, 0.45]],  # three near
               2: [[0.46, 0.50], [0.9, 0.9]],             # one near, nearer than box 3's
               3: [[0.5, 0.549], [0.56, 0.5]]}            # one near (0.049 away), one not
     atlas._covered_t = np.vstack([points[k] for k in range(4)]).T.copy()
     atlas._covered_box = np.repeat(np.arange(4), [len(points[k]) for k in range(4)])
+    atlas._near = NearIndex.build(atlas._covered_t, 0.05)
     assert atlas._voted(np.array([0.5, 0.5])) == [1, 0, 2, 3]
     assert atlas._voted(np.array([0.9, 0.86])) == [2]
     assert atlas._voted(np.array([0.2, 0.2])) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 3), st.floats(0.004, 0.6), st.integers(0, 2 ** 32 - 1))
+def test_near_index_finds_what_a_scan_finds(d: int, radius: float, seed: int) -> None:
+    """The bucketed index returns exactly the points a scan of all finds within the
+    radius (in every coordinate), for targets inside, on the border of and outside
+    [0, 1]^d, and for points on cell boundaries."""
+    rng = np.random.default_rng(seed)
+    width = radius * (1 + 1e-6)
+    edges = np.clip(rng.integers(0, int(1 / width) + 2, size=(d, 50)) * width, 0.0, 1.0)
+    points = np.hstack([rng.uniform(0, 1, size=(d, 300)), edges, np.zeros((d, 1)),
+                        np.ones((d, 1))])
+    index = NearIndex.build(points, radius)
+    targets = np.vstack([rng.uniform(-0.2, 1.2, size=(100, d)), points[:, :40].T,
+                         points[:, :40].T + radius, points[:, 300:340].T - radius])
+    for unit in targets:
+        scan = np.flatnonzero(np.all(np.abs(points - unit[:, None]) <= radius, axis=0))
+        assert sorted(index.within(unit).tolist()) == scan.tolist()
 
 
 def test_grid_cells_and_their_centres() -> None:
@@ -490,8 +512,8 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
 def test_cover_solves_from_the_sub_box_holding_the_target() -> None:
     """Each target inside some sub-box's enclosure is solved once, from the centre of the
     sub-box that holds it nearest its middle (normalised over the ranges), or from X* if
-    X* meets it already: the start ``Atlas.solve`` takes; one outside every enclosure
-    costs no solve."""
+    it is the box's own target: the start ``Atlas.solve`` takes; one outside every
+    enclosure costs no solve."""
     from types import SimpleNamespace
 
     from motionspec.atlas import cover
@@ -508,11 +530,12 @@ def test_cover_solves_from_the_sub_box_holding_the_target() -> None:
         calls.append((targets["a"], float(x0[1])))
         return SimpleNamespace(ok=float(x0[1]) == 21.0 or targets["a"] < 0.7)
 
-    def residuals(x, targets):  # X* is the motion of a = 0.3, b = 0.5
-        return np.array([targets["a"] - 0.3, targets["b"] - 0.5])
+    def target_vector(targets=None):  # X* is the motion of a = 0.3, b = 0.5
+        values = {"a": 0.3, "b": 0.5} | (targets or {})
+        return np.array([values["a"], values["b"]])
 
     replanner = SimpleNamespace(x_star=np.array([0.3, 11.0]), index=np.array([1]),
-                                solve=solve, residuals=residuals)
+                                solve=solve, target_vector=target_vector)
     ranges = [TargetRange("a", 0.0, 10.0), TargetRange("b", 0.0, 1.0)]
     grid = np.array([[0.5, 0.5], [1.8, 0.5], [5.0, 0.5], [1.15, 0.9], [0.9, 0.5],
                      [0.3, 0.5]])
