@@ -332,9 +332,8 @@ class SubBoxes:
         return int(rows[np.argmin(_squared_distance(self.middle[:, rows], unit))])
 
     def start(self, replanner: Any, row: int, targets: Mapping[str, float]) -> np.ndarray:
-        """Where to solve ``targets`` from: X* if they are the box's own (X* is their
-        motion; with fewer parameters than equality components, only X* may reach them
-        exactly), else X* with
+        """Where to solve ``targets`` from: X* if it meets them already (the box's own
+        seed: with fewer parameters than equality components, only X* may), else X* with
         the box's parameters at the centre of sub-box ``row``, nearer to the targets it
         holds than X*, which sits on a bound along the box's one-sided axes (there the SQP
         can stall in its first step although a motion of the box reaches the target). On
@@ -342,7 +341,7 @@ class SubBoxes:
         986 re-planned and a p99 of 2.5 ms; from X* in every box, 957; from the centre then
         X* in the first box only, 983 and 3.7 ms."""
         x0 = replanner.x_star.copy()
-        if np.array_equal(replanner.target_vector(targets), replanner.target_vector()):
+        if replanner.x_star_meets(targets):
             return np.asarray(x0)
         x0[replanner.index] = self.starts[row]
         return np.asarray(x0)

@@ -459,6 +459,19 @@ class Replanner:
         with self._lock:
             return np.asarray(self._h(self.to_u(x), t)).ravel()
 
+    def x_star_meets(self, targets: Mapping[str, float] | None = None) -> bool:
+        """Whether X* itself meets every equality at ``targets`` (within RESIDUAL_TOL), as
+        :meth:`solve` would check it: through the buffered residual parts (~10 us)."""
+        t = self.target_vector(targets)
+        with self._lock:
+            return self._recheck(self.x_star, t, self._worst_static(t)) <= RESIDUAL_TOL
+
+    def _worst_static(self, t: np.ndarray) -> float:
+        """The worst residual of the components free of the box's parameters at ``t``."""
+        if not self._h_static.out[0].size:  # a box keeping only moving equalities has none
+            return 0.0
+        return float(np.max(np.abs(self._h_static(t)[0])))
+
     def in_box(self, x: np.ndarray) -> bool:
         """X[moving] inside the certified box and every other entry exactly X*."""
         x = np.asarray(x, dtype=float)
@@ -494,9 +507,7 @@ class Replanner:
         with self._lock:
             # A component free of the box's parameters: if the new targets break it, no X
             # of the box reaches them and there is nothing to solve.
-            worst_static = 0.0
-            if self._h_static.out[0].size:  # a box keeping only moving equalities has none
-                worst_static = float(np.max(np.abs(self._h_static(t)[0])))
+            worst_static = self._worst_static(t)
             if worst_static > RESIDUAL_TOL:
                 return self._result(t, self.x_star.copy(), "failed",
                                     "an equality the box cannot change is violated", 0,

@@ -512,8 +512,8 @@ def test_box_parameters_reach_the_seeds_box(tmp_path: Path) -> None:
 def test_cover_solves_from_the_sub_box_holding_the_target() -> None:
     """Each target inside some sub-box's enclosure is solved once, from the centre of the
     sub-box that holds it nearest its middle (normalised over the ranges), or from X* if
-    it is the box's own target: the start ``Atlas.solve`` takes; one outside every
-    enclosure costs no solve."""
+    X* meets it already: the start ``Atlas.solve`` takes; one outside every enclosure
+    costs no solve."""
     from types import SimpleNamespace
 
     from motionspec.atlas import cover
@@ -530,12 +530,11 @@ def test_cover_solves_from_the_sub_box_holding_the_target() -> None:
         calls.append((targets["a"], float(x0[1])))
         return SimpleNamespace(ok=float(x0[1]) == 21.0 or targets["a"] < 0.7)
 
-    def target_vector(targets=None):  # X* is the motion of a = 0.3, b = 0.5
-        values = {"a": 0.3, "b": 0.5} | (targets or {})
-        return np.array([values["a"], values["b"]])
+    def x_star_meets(targets):  # X* is the motion of a = 0.3, b = 0.5
+        return abs(targets["a"] - 0.3) <= 1e-6 and abs(targets["b"] - 0.5) <= 1e-6
 
     replanner = SimpleNamespace(x_star=np.array([0.3, 11.0]), index=np.array([1]),
-                                solve=solve, target_vector=target_vector)
+                                solve=solve, x_star_meets=x_star_meets)
     ranges = [TargetRange("a", 0.0, 10.0), TargetRange("b", 0.0, 1.0)]
     grid = np.array([[0.5, 0.5], [1.8, 0.5], [5.0, 0.5], [1.15, 0.9], [0.9, 0.5],
                      [0.3, 0.5]])

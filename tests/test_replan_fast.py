@@ -66,6 +66,20 @@ def test_recheck_is_every_component_at_the_returned_x(replanner: Replanner) -> N
         assert sol.ok == (sol.in_box and replanner.in_box(sol.x) and worst <= RESIDUAL_TOL)
 
 
+def test_x_star_meets_its_own_targets_only(replanner: Replanner) -> None:
+    """``x_star_meets`` (the buffered residual parts at X*) agrees with the plain residual
+    of every component at X*: true at the box's own targets (its plan's), false once a
+    target moves by more than the tolerance."""
+    own = {k: float(v) for k, v in replanner.doc["task"]["targets"].items()}
+    assert replanner.x_star_meets(own)
+    for targets in [own, *_targets(replanner),
+                    {**own, "ball.x": own["ball.x"] + 1e-4},
+                    {**own, "ball.height": own["ball.height"] - 1e-4}]:
+        worst = float(np.max(np.abs(replanner.residuals(replanner.x_star, targets))))
+        assert replanner.x_star_meets(targets) == (worst <= RESIDUAL_TOL), targets
+    assert not replanner.x_star_meets({**own, "ball.x": own["ball.x"] + 1e-4})
+
+
 def test_a_returned_motion_survives_the_next_solve(replanner: Replanner) -> None:
     first, second = sample_reachable(replanner, 2, seed=7).targets
     a = replanner.solve(first)
