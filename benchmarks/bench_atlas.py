@@ -12,9 +12,9 @@ What it measures (see benchmarks/README.md, "Atlas benchmark"), each build a fre
   contact, as the seed's re-planning does), ``--max-boxes`` seeds on a LocalCluster of
   ``--workers`` (2): build time, boxes, the atlas's own grid coverage; then, in this process,
   ``Atlas.from_dir`` and ``--targets`` (1,000) targets drawn uniformly in the range
-  (seed 0): the share re-planned, and for each re-planned motion that it is in its box
-  (whose certificate ``Replanner.from_file`` replayed) with every equality residual
-  <= 1e-6; ``--verify`` of them are re-checked from scratch by ``motionspec verify``;
+  (seed 0, or ``--seed``): the share re-planned, and for each re-planned motion that it is
+  in its box (whose certificate ``Replanner.from_file`` replayed) with every equality
+  residual <= 1e-6; ``--verify`` of them are re-checked from scratch by ``motionspec verify``;
 * **latency** of ``Atlas.solve`` from the loaded atlas, warm (every box's Replanner built,
   ``--warmup`` uncounted solves), over the re-planned targets and over all targets: wall
   time, and the calling thread's CPU time (what the wall time would be on an idle core);
