@@ -337,9 +337,10 @@ class SubBoxes:
         the box's parameters at the centre of sub-box ``row``, nearer to the targets it
         holds than X*, which sits on a bound along the box's one-sided axes (there the SQP
         can stall in its first step although a motion of the box reaches the target). On
-        the kick's 102-box atlas, 1,000 uniform targets: from sub-box centres in every box,
-        986 re-planned and a p99 of 2.5 ms; from X* in every box, 957; from the centre then
-        X* in the first box only, 983 and 3.7 ms."""
+        the kick's 102-box atlas, both starts' solves of 1,000 uniform targets recorded in
+        every box, then replayed in each order: from sub-box centres in every box, 986
+        re-planned, p99 2.5 ms; from X* in every box, 957; from the centre then X* in the
+        first box only (the rule before), 983 and 3.7 ms."""
         x0 = replanner.x_star.copy()
         if replanner.x_star_meets(targets):
             return np.asarray(x0)
@@ -893,10 +894,10 @@ class Atlas:
     and kept. When the other targets are the task's, the boxes come in two groups: first
     those that covered targets (grid targets, cell centres, probes) within half a grid cell
     of the requested ones, most of them first (:meth:`_voted`), then the others nearest
-    first. On the kick's 130-box atlas, 4 x 1,000 uniform targets, the first box tried
-    re-planned 98.5 % of the targets re-planned at all this way, with a p99 of 2.2 ms
-    (ranked by the corners, centre and probes of the target's grid cell a box covered:
-    97.0 %, 2.9 ms; nearest first: 93.2 %, 3.3 ms). A box is tried only if some sub-box of
+    first. On the kick's 130-box atlas, two sets of 1,000 uniform targets, the first box
+    tried re-planned 98-99 % of the targets re-planned at all this way, p99 1.7-1.9 ms
+    (ranked by the corners, centre and probes of the target's grid cell each box covered:
+    97 %, p99 2.2-3.2 ms). A box is tried only if some sub-box of
     its reach file has a guaranteed outer enclosure (:func:`_outer`) holding the targets (a
     box without a reach file: its outer hull). When other targets change, every box is
     tried, nearest first. "Nearest" is the distance from the targets to the box's covered
