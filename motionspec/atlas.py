@@ -1142,7 +1142,8 @@ class Atlas:
 
 def coverage_figure(atlas: Atlas) -> Any:
     """The coverage map over the first two ranges (the seed's figure 11, whole atlas):
-    covered grid targets by box, holes, seeds and each box's re-plannable samples."""
+    covered grid targets by box, holes, the cell centres and probes no box re-plans (the
+    cracks), seeds and each box's re-plannable samples."""
     import matplotlib.pyplot as plt
 
     names = atlas.names
@@ -1161,6 +1162,15 @@ def coverage_figure(atlas: Atlas) -> Any:
     holes = np.asarray(atlas.doc["holes"], dtype=float)
     if holes.size:
         ax.scatter(*xy(holes), s=6, marker="x", color="0.6", label=f"holes: {len(holes)}")
+    between = []  # the centres and probes no box re-plans
+    for points, field_ in ((cell_centres(atlas.grid, atlas.points), "covered_centres"),
+                           (probe_targets(atlas.ranges, int(atlas.doc["coverage"]["probes"])),
+                            "covered_probes")):
+        done = {i for b in atlas.boxes for i in b[field_]}
+        between += [p for i, p in enumerate(points) if i not in done]
+    if between:
+        ax.scatter(*xy(np.array(between)), s=8, marker="+", color="red", lw=0.8,
+                   label=f"centres and probes no box re-plans: {len(between)}")
     for k, b in enumerate(atlas.boxes):
         color = f"C{k % 10}"
         ax.scatter(*xy(atlas._reach_samples(b)), s=2, color=color, alpha=0.25)
