@@ -36,7 +36,7 @@ import math
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -187,6 +187,22 @@ def _si_unit(kind: str | None) -> str:
     return next(iter(units), "")
 
 
+def _planned_targets(task: Any, doc: dict[str, Any], where: str) -> Any:
+    """``task`` with the targets the box's plan was solved for (the file's
+    ``task.targets``): X* meets those, which are not the task file's when the plan set
+    others (an atlas seed's box). Re-planning changes targets from there."""
+    planned = doc["task"].get("targets") or {}
+    for name, value in planned.items():
+        if name not in task.targets:
+            raise SpecError(Origin(where, None, f"task.targets.{name}"),
+                            "is not a target of the task", "regenerate the box file")
+        if not math.isfinite(float(value)):
+            raise SpecError(Origin(where, None, f"task.targets.{name}"),
+                            f"{value!r} is not a finite number", "regenerate the box file")
+    return replace(task, targets={**task.targets,
+                                  **{k: float(v) for k, v in planned.items()}})
+
+
 class Replanner:
     """Re-plans a certified box's motion to new targets; built once, solved many times.
 
@@ -273,7 +289,7 @@ class Replanner:
         if not doc.get("certified"):
             raise SpecError(Origin(where, None, "certified"), "the box is not certified",
                             "re-run motionspec inflate (a larger time budget)")
-        problem = compile_task(task_of(doc, path))
+        problem = compile_task(_planned_targets(task_of(doc, path), doc, where))
         if "decision" not in doc:
             raise SpecError(Origin(where, None, "decision"), "missing: X* is needed",
                             "regenerate the box file")
@@ -429,7 +445,7 @@ class Replanner:
         return tuple(p.label for p in self.parameters)
 
     def target_vector(self, targets: Mapping[str, float] | None = None) -> np.ndarray:
-        """The full target vector (``target_names`` order): the task's, with ``targets``
+        """The full target vector (``target_names`` order): the box's plan's, with ``targets``
         changed; unknown names are a :class:`SpecError` listing the valid ones."""
         values = dict(self.default_targets)
         for name, value in (targets or {}).items():
@@ -497,7 +513,7 @@ class Replanner:
 
     def solve(self, targets: Mapping[str, float] | None = None,
               x0: np.ndarray | None = None) -> Solution:
-        """Minimise J' to ``targets`` (the task's, changed by name) inside the box.
+        """Minimise J' to ``targets`` (the box's plan's, changed by name) inside the box.
 
         Warm-started at X* (or ``x0``). Never raises for an unreachable target: the
         :class:`Solution` says ``failed``; see :meth:`replan` for the closest target.
@@ -548,7 +564,7 @@ class Replanner:
         """The reachable targets closest (least squares, SI units) to ``targets``.
 
         ``min ||t - t_requested||^2 s.t. h(X, t) = 0, X in the box`` with IPOPT, from X* at
-        the task's targets (a feasible point) and ``starts`` random points of the box; the
+        the box's plan's targets (a feasible point) and ``starts`` random points of the box; the
         best verified answer is returned (None if none of them converged).
         """
         t_req = self.target_vector(targets)

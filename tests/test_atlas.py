@@ -126,6 +126,23 @@ def _covered_targets(atlas: Atlas, doc: dict) -> list[np.ndarray]:
                         probes[b["covered_probes"]]]) - low) / span for b in doc["boxes"]]
 
 
+def test_a_seeds_box_replans_from_its_own_targets(built: tuple[Path, dict, str]) -> None:
+    """A seed's box file re-planned alone starts from the targets its plan was solved for
+    (the seed, not the task file's): with no target changed it re-plans X* itself."""
+    from motionspec.replan import Replanner
+
+    folder, doc, _ = built
+    task_targets = Atlas.from_dir(folder).default_targets
+    moved = 0
+    for box in doc["boxes"]:
+        replanner = Replanner.from_file(folder / box["box_file"])
+        assert {n: replanner.default_targets[n] for n in box["seed"]} == box["seed"]
+        moved += box["seed"] != {n: task_targets[n] for n in box["seed"]}
+        sol = replanner.solve()
+        assert sol.ok and np.array_equal(sol.x, replanner.x_star)
+    assert moved  # some seed is not the task's own target
+
+
 def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
         built: tuple[Path, dict, str]) -> None:
     """``Atlas.solve`` tries exactly the boxes a test of every sub-box enclosure finds, each
