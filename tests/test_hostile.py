@@ -416,6 +416,13 @@ def test_tampered_fields_show_reads_are_refused(kick_plan, tmp_path, name) -> No
     _check_tamper(_portable(kick_plan.doc), tamper, field, "plan", tmp_path, ["show"])
 
 
+def test_a_box_target_the_task_lacks_is_refused_by_replanning(kick_plan, tmp_path) -> None:
+    """Re-planning starts from the targets the box's plan was solved for: one the task does
+    not define is refused in one line, before any solve."""
+    _check_tamper(_box(kick_plan.doc), _put(0.01, "task", "targets", "ball.z"),
+                  "task.targets.ball.z", "box", tmp_path, ["replan", "reach"])
+
+
 def test_the_untampered_documents_are_accepted(kick_plan) -> None:
     """The tampers above are what makes each file bad: the originals pass every check."""
     from motionspec.result import validate_document
