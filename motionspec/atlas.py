@@ -341,11 +341,10 @@ class SubBoxes:
         every box, then replayed in each order: from sub-box centres in every box, 986
         re-planned, p99 2.5 ms; from X* in every box, 957; from the centre then X* in the
         first box only (the rule before), 983 and 3.7 ms."""
-        x0 = replanner.x_star.copy()
-        if replanner.x_star_meets(targets):
-            return np.asarray(x0)
-        x0[replanner.index] = self.starts[row]
-        return np.asarray(x0)
+        x0 = np.array(replanner.x_star, dtype=float)
+        if not replanner.x_star_meets(targets):
+            x0[replanner.index] = self.starts[row]
+        return x0
 
 
 def cover(replanner: Any, ranges: Sequence[TargetRange], points: np.ndarray,
@@ -479,7 +478,7 @@ def next_seeds(state: _State, unit: np.ndarray, first: int,
     targets count as covered for the next pick of the round. Each is warm-started from the
     box covering its nearest covered neighbour.
 
-    ``unit`` holds the normalised grid targets, then the cells' centres
+    ``unit`` holds the normalised grid targets, then the cells' centres, then the probes
     (:attr:`_State.targets`). Once no untried uncovered grid target is left,
     :func:`_crack_seeds` picks seeds at centres of cells that no box re-plans, then, once
     none is left, at probes no box re-plans.
@@ -812,7 +811,8 @@ class NearIndex:
     """Points of [0, 1]^d (normalised targets, by column) bucketed on a lattice of cells a
     little wider than ``radius``, so that the points within ``radius`` of a target (in
     every coordinate) are found among the 3^d cells around it, not among all points: on
-    the kick's 152-box atlas (23,881 covered targets) the scan of all took 0.1 ms."""
+    the kick's 152-box atlas (23,881 covered targets) 35-60 us a query against 50-75 us
+    for a scan of all."""
 
     points: np.ndarray  # (d, n)
     radius: float
@@ -1089,8 +1089,9 @@ class Atlas:
                 yield k, sub
 
     def _nearest_first(self, boxes: Sequence[int], unit: np.ndarray) -> list[int]:
-        """``boxes`` by distance from the normalised targets ``unit`` to their covered grid
-        targets and cell centres and their re-plannable samples, then box order."""
+        """``boxes`` by distance from the normalised targets ``unit`` to their covered
+        targets (grid targets, cell centres, probes) and their re-plannable samples, then
+        box order."""
         boxes = list(boxes)
         if len(boxes) > 1:
             dist = np.minimum.reduceat(_squared_distance(self._all_points_t, unit),

@@ -477,7 +477,7 @@ class Replanner:
 
     def x_star_meets(self, targets: Mapping[str, float] | None = None) -> bool:
         """Whether X* itself meets every equality at ``targets`` (within RESIDUAL_TOL), as
-        :meth:`solve` would check it: through the buffered residual parts (~10 us)."""
+        :meth:`solve` would check it: through the buffered residual parts (~40 us)."""
         t = self.target_vector(targets)
         with self._lock:
             return self._recheck(self.x_star, t, self._worst_static(t)) <= RESIDUAL_TOL
