@@ -26,6 +26,9 @@ class JointTorque(Inequality):
         "properties": {
             "joints": JOINTS,
             # Checked on the SI values: a symmetric limit's magnitude.
+            "scale": {"type": "number", "exclusiveMinimum": 0, "maximum": 1,
+                      "description": "fraction of each limit the motion may use (default 1): "
+                                     "0.6 keeps every torque within 60 % of its limit"},
             "limits": {"type": "object",
                        "additionalProperties": {**quantity("torque"), "exclusiveMinimum": 0}},
         },
@@ -38,6 +41,8 @@ class JointTorque(Inequality):
         overrides = spec.params.get("limits", {})
         tmax = np.array([overrides[j] if j in overrides else ctx.robot.torque_limit(j)
                          for j in self.joints])
+        # A fraction of every limit, explicit or not: one number instead of one per joint.
+        tmax = tmax * float(spec.params.get("scale", 1.0))
         self.components = tuple(f"tau[{j}]" for j in self.joints)
         self.lower, self.upper = -tmax.astype(float), tmax.astype(float)
         self._index = [ctx.joints.index(j) for j in self.joints]

@@ -28,6 +28,9 @@ class JointVelocity(Inequality):
         "properties": {
             "joints": JOINTS,
             # Checked on the SI values: a symmetric limit's magnitude.
+            "scale": {"type": "number", "exclusiveMinimum": 0, "maximum": 1,
+                      "description": "fraction of each limit the motion may use (default 1): "
+                                     "0.6 keeps every velocity within 60 % of its limit"},
             "limits": {"type": "object", "additionalProperties": {
                 **quantity("angular_velocity"), "exclusiveMinimum": 0}},
             "subdivisions": {"type": "integer", "minimum": 1, "maximum": 64},
@@ -41,6 +44,8 @@ class JointVelocity(Inequality):
         overrides = spec.params.get("limits", {})
         vmax = np.array([overrides[j] if j in overrides else ctx.robot.velocity_limit(j)
                          for j in self.joints])
+        # A fraction of every limit, explicit or not: one number instead of one per joint.
+        vmax = vmax * float(spec.params.get("scale", 1.0))
         self.components = tuple(f"qd[{j}]" for j in self.joints)
         self.lower, self.upper = -vmax.astype(float), vmax.astype(float)
 
