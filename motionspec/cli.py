@@ -33,21 +33,24 @@ app = typer.Typer(
 
 # soft_wrap: plain lines are never broken at the console width (tables still fit it), so a
 # message stays one line and a path in it stays whole.
-_err = Console(stderr=True, highlight=False, soft_wrap=True)
-_out = Console(highlight=False, soft_wrap=True)
+# No markup by default: joint and frame names such as tau[left_hip_yaw_joint] are printed as
+# they are (rich would read the brackets as tags and drop them); styled lines opt in and escape.
+_err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
+_out = Console(highlight=False, soft_wrap=True, markup=False)
 
 
 def _fail(exc: MotionspecError) -> None:
     # Escaped: a message may quote text in brackets (a fix such as pip install
     # 'motionspec[robots]'), which rich would otherwise take for markup and drop.
-    _err.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True)
+    _err.print(f"[bold red]error:[/] {escape(str(exc))}", soft_wrap=True, markup=True)
     raise typer.Exit(exc.exit_code)
 
 
 def _warn_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
                file: Any = None, line: str | None = None) -> None:
     """A warning as one line on stderr (Python's default adds the source line that raised it)."""
-    _err.print(f"[yellow]warning:[/] {escape(' '.join(str(message).split()))}", soft_wrap=True)
+    _err.print(f"[yellow]warning:[/] {escape(' '.join(str(message).split()))}", soft_wrap=True,
+               markup=True)
 
 
 @contextmanager
@@ -66,11 +69,11 @@ def _progress(quiet: bool):
     if quiet or not _err.is_terminal:
         def say(msg: str) -> None:
             if not quiet:
-                _err.print(f"[dim]{msg}...[/]")
+                _err.print(f"[dim]{escape(msg)}...[/]", markup=True)
         yield say
         return
     with _err.status("starting") as status:
-        yield lambda msg: status.update(f"{msg}...")
+        yield lambda msg: status.update(f"{escape(msg)}...")
 
 
 def _output_path(path: Path, flag: str = "-o") -> Path:
@@ -200,8 +203,8 @@ def plan(
         return
     st = result.stats
     _out.print(
-        f"[bold]{spec.name}[/]: {st.status} ({st.ipopt_status}) in {st.iterations} iterations; "
-        f"cost {result.cost:.6g}, T = {result.duration:.4f} s"
+        f"[bold]{escape(spec.name)}[/]: {st.status} ({st.ipopt_status}) in {st.iterations} "
+        f"iterations; cost {result.cost:.6g}, T = {result.duration:.4f} s", markup=True
     )
     t = result.times
     _out.print(f"times: compile {t['compile']:.2f} s, build {t['build']:.2f} s "
@@ -548,10 +551,10 @@ def replan(
         _out.print(f"not reachable: {', '.join(f'{n} = {requested[n]!r}' for n in moved)}; "
                    "re-planned to the closest reachable targets: "
                    + ", ".join(f"{n} = {sol.targets[n]!r}" for n in moved))
-    _out.print(f"[bold]replanned[/] to {said}: {sol.status} ({sol.solver_status}) in "
+    _out.print(f"[bold]replanned[/] to {escape(said)}: {sol.status} ({sol.solver_status}) in "
                f"{sol.iterations} iterations, {sol.seconds * 1e3:.3g} ms (build "
                f"{build * 1e3:.0f} ms); worst equality residual {sol.residual:.2g}; "
-               f"J' = {sol.cost:.4g}")
+               f"J' = {sol.cost:.4g}", markup=True)
     table = Table(title="moving parameters", title_justify="left")
     for col in ("parameter", "optimal", "replanned", "box lower", "box upper"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
@@ -628,7 +631,7 @@ def reach(
         return ", ".join(f"{n} {span(lo[k], hi[k], n)}" for k, n in enumerate(names))
 
     enc = result.enclosure
-    _out.print(f"[bold]{box}[/]: what the certified box reaches")
+    _out.print(f"[bold]{escape(str(box))}[/]: what the certified box reaches", markup=True)
     for label, pts, mask, what in (
         ("image", result.image_samples, None,
          "every motion of the box, the other equalities ignored"),
@@ -751,9 +754,9 @@ def atlas(
         return
     cov = doc["coverage"]
     resumed = sum(b["resumed"] for b in doc["boxes"])
-    _out.print(f"[bold]atlas[/] of {doc['task']['name']}: {len(doc['boxes'])} boxes "
+    _out.print(f"[bold]atlas[/] of {escape(doc['task']['name'])}: {len(doc['boxes'])} boxes "
                f"({resumed} resumed), {len(doc['failed'])} failed seeds, "
-               f"{doc['build']['rounds']} rounds, {doc['build']['elapsed']:.1f} s")
+               f"{doc['build']['rounds']} rounds, {doc['build']['elapsed']:.1f} s", markup=True)
     _out.print(f"coverage: {100 * cov['share']:.1f} % ({cov['covered']} of "
                f"{cov['grid_targets']} grid targets re-planned by a box whose certificate "
                f"was replayed); {len(doc['holes'])} holes; {cov['centres_covered']} of "
