@@ -77,7 +77,14 @@ class BuildContext:
 
 @dataclass
 class State:
-    """Symbolic robot state at one instant, with the dynamics computed on first use."""
+    """Symbolic robot state at one instant, with the dynamics computed on first use.
+
+    The values a term may read, a stable API for plugins (all in SI units, expressed in the
+    z-up support sole frame, CasADi SX in the planned joints' order): ``q`` (rad), ``qd``
+    (rad/s), ``qdd`` (rad/s^2), ``tau`` (N m), ``wrench`` (the ground's ``[f; n]`` on the
+    robot at the sole origin, N and N m), ``zmp`` (``[x, y]``, m), ``com`` (m),
+    ``com_velocity`` (m/s) and ``frame(name)`` (``p, v, R, w`` of any frame).
+    """
 
     dynamics: Dynamics
     q: ca.SX
@@ -107,6 +114,21 @@ class State:
     def zmp(self) -> ca.SX:
         """ZMP ``[x, y]`` (m) in the support sole frame."""
         return self._inverse[2]
+
+    @cached_property
+    def com(self) -> ca.SX:
+        """Centre of mass ``[x, y, z]`` (m) of the whole robot in the support sole frame."""
+        return self.dynamics.center_of_mass()(self.q, self.qd)[0]
+
+    @cached_property
+    def com_velocity(self) -> ca.SX:
+        """Velocity of the centre of mass (m/s) in the support sole frame."""
+        return self.dynamics.center_of_mass()(self.q, self.qd)[1]
+
+    def frame(self, name: str) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        """``(p, v, R, w)`` of frame ``name`` in the support sole frame: position (m), linear
+        velocity (m/s), rotation and angular velocity (rad/s)."""
+        return tuple(self.dynamics.frame(name)(self.q, self.qd))
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ class Dynamics:
     support_frame: str
     inverse: ca.Function
     _frames: dict[str, ca.Function] = field(default_factory=dict, repr=False)
+    _com: list[ca.Function] = field(default_factory=list, repr=False)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -75,4 +76,25 @@ class Dynamics:
         fun = ca.Function(f"frame_{name}", [q, qd], [p, v, rot, w], ["q", "qd"],
                           ["p", "v", "R", "w"])
         self._frames[name] = fun
+        return fun
+
+    def center_of_mass(self) -> ca.Function:
+        """``(q, qd) -> (c [3], cd [3])``: the whole robot's centre of mass (m) and its
+        velocity (m/s) in the support sole frame (planned bodies and locked ones alike)."""
+        if self._com:
+            return self._com[0]
+        q, qd = ca.SX.sym("q", self.nq), ca.SX.sym("qd", self.nq)
+        links = forward_pass(self.tree, q, qd, ca.SX.zeros(self.nq))
+        total = sum(body.mass for body in self.tree.bodies)
+        moment, momentum = ca.SX.zeros(3), ca.SX.zeros(3)
+        for body, link in zip(self.tree.bodies, links, strict=True):
+            if body.mass == 0.0:
+                continue
+            c = ca.SX(body.com)
+            moment += body.mass * (link.world_p + ca.mtimes(link.world_R, c))
+            momentum += body.mass * ca.mtimes(link.world_R, link.v + ca.cross(link.w, c))
+        fun = ca.Function("center_of_mass", [q, qd], [ca.cse(moment / total),
+                                                      ca.cse(momentum / total)],
+                          ["q", "qd"], ["c", "cd"])
+        self._com.append(fun)
         return fun
