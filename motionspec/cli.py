@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 import sys
 import warnings
@@ -161,6 +162,27 @@ def validate(task: Annotated[Path, typer.Argument(help="task (or robot) YAML fil
         f"{problem.n_x} parameters, {len(problem.equalities)} equalities, "
         f"{len(problem.inequalities)} inequalities ({n_pointwise} pointwise components)"
     )
+
+
+@app.command()
+def terms(name: Annotated[str | None, typer.Argument(help="one term's type name")] = None
+          ) -> None:
+    """List the built-in and installed plugin terms with their keys, units and defaults."""
+    from motionspec.catalog import catalog
+
+    with _errors():
+        docs = catalog(name=name)
+    for doc in docs:
+        what = f"{doc.kind}" + (f", {doc.family} ({doc.unit})" if doc.family else "")
+        table = Table(title=f"{doc.name}: {what} — {doc.summary}", title_justify="left")
+        for col in ("key", "type", "unit", "default", "description"):
+            table.add_column(col, overflow="fold")
+        for key in doc.keys:
+            default = "required" if key.required else (
+                "" if key.default is None else json.dumps(key.default))
+            table.add_row(key.name, key.type, key.unit or "", default, key.description)
+        _out.print(table)
+        _out.print(f"  from {doc.source}")
 
 
 @app.command()

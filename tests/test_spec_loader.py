@@ -119,7 +119,8 @@ def test_valid_task_terms() -> None:
     assert velocity.params["value"] == {"x": pytest.approx(0.6), "y": 0.0, "z": 0.0}
     assert all(isinstance(v, float) for v in velocity.params["value"].values())
     position, speed, torque, zmp = task.inequalities
-    assert position.params == {} and zmp.params == {}
+    # the schema defaults are filled in: what `motionspec terms` lists is what a term gets
+    assert position.params == {} and zmp.params == {"axes": ["x", "y"], "min_normal_force": 1.0}
     assert speed.params == {"limits": {"R_KNEE_joint": pytest.approx(math.pi)}}  # 180 deg/s
     assert torque.params == {"limits": {"R_HIP_joint": 2.5}}
 
@@ -143,7 +144,7 @@ def test_defaults_when_sections_are_omitted(workspace: Path) -> None:
 
 
 def test_plugin_defaults_and_term_joint_groups(workspace: Path) -> None:
-    class Weighted:  # a cost whose schema has a default (the built-ins declare none)
+    class Weighted:  # a cost whose schema has a default
         kind = "cost"
         params_schema: ClassVar[dict[str, Any]] = {
             "type": "object", "additionalProperties": False,
@@ -163,10 +164,11 @@ def test_plugin_defaults_and_term_joint_groups(workspace: Path) -> None:
     assert task.costs[0].params == {
         "joints": ["L_HIP_joint", "L_KNEE_joint", "WAIST_CHEST_joint"], "weight": 1.0,
     }
-    assert task.costs[1].params == {"joints": ["R_HIP_joint", "R_KNEE_joint"]}
+    assert task.costs[1].params == {"joints": ["R_HIP_joint", "R_KNEE_joint"], "weight": 1.0}
     knee = task.inequalities[0].params["limits"]["R_KNEE_joint"]
     assert knee == [0.0, pytest.approx(math.pi / 2)]
-    assert task.inequalities[1].params == {"x": [pytest.approx(-0.02), pytest.approx(0.03)]}
+    assert task.inequalities[1].params == {"x": [pytest.approx(-0.02), pytest.approx(0.03)],
+                                           "axes": ["x", "y"], "min_normal_force": 1.0}
 
 
 def test_term_joint_errors(workspace: Path) -> None:

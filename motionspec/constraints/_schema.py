@@ -51,7 +51,8 @@ INEQUALITY_KEYS: dict[str, Any] = {
         "type": "number",
         "minimum": 0,
         "exclusiveMaximum": 0.5,
-        "description": "plan with both bounds pulled inwards by this fraction of their span; "
+        "description": "plan with both bounds pulled inwards by this fraction of their span "
+                       "(default 0); "
                        "certificates use the real bounds, so a box inflated around the plan "
                        "has room on every side",
     },

@@ -30,10 +30,14 @@ class FrameClearance(Inequality):
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {
-            "frame": {"type": "string"},
-            "points": {"type": "array", "items": _POINT, "minItems": 1},
-            "min": quantity("length"),
-            "max": quantity("length"),
+            "frame": {"type": "string", "description": "a frame of the robot (URDF link or "
+                      "robot-file frame)"},
+            "points": {"type": "array", "items": _POINT, "minItems": 1,
+                       "default": [[0, 0, 0]],
+                       "description": "offsets [x, y, z] in the frame (default: its origin)"},
+            "min": {**quantity("length"), "description": "lowest height above the support "
+                    "sole plane"},
+            "max": {**quantity("length"), "description": "highest height"},
         },
         "required": ["frame"],
         "additionalProperties": False,

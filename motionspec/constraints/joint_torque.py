@@ -30,7 +30,9 @@ class JointTorque(Inequality):
                       "description": "fraction of each limit the motion may use (default 1): "
                                      "0.6 keeps every torque within 60 % of its limit"},
             "limits": {"type": "object",
-                       "additionalProperties": {**quantity("torque"), "exclusiveMinimum": 0}},
+                       "additionalProperties": {**quantity("torque"), "exclusiveMinimum": 0},
+                       "description": "joint -> limit magnitude (default: the robot file, "
+                                      "else the URDF's effort)"},
         },
         "additionalProperties": False,
     }

@@ -32,8 +32,12 @@ class JointVelocity(Inequality):
                       "description": "fraction of each limit the motion may use (default 1): "
                                      "0.6 keeps every velocity within 60 % of its limit"},
             "limits": {"type": "object", "additionalProperties": {
-                **quantity("angular_velocity"), "exclusiveMinimum": 0}},
-            "subdivisions": {"type": "integer", "minimum": 1, "maximum": 64},
+                **quantity("angular_velocity"), "exclusiveMinimum": 0},
+                "description": "joint -> limit magnitude (default: the robot file, else the "
+                               "URDF's velocity)"},
+            "subdivisions": {"type": "integer", "minimum": 1, "maximum": 64,
+                             "description": "split each knot span into this many pieces "
+                                            "for tighter hull rows (default 1)"},
         },
         "additionalProperties": False,
     }

@@ -25,11 +25,17 @@ class Zmp(Inequality):
     params_schema: ClassVar[dict] = {
         "type": "object",
         "properties": {
-            "x": interval("length"),
-            "y": interval("length"),
+            "x": {**interval("length"), "description": "sagittal bounds [lo, hi] in the "
+                  "support sole frame (default: the robot file's sole rectangle)"},
+            "y": {**interval("length"), "description": "frontal bounds [lo, hi] (default: "
+                  "the sole rectangle)"},
             "axes": {"type": "array", "items": {"enum": ["x", "y"]}, "minItems": 1,
-                     "uniqueItems": True},
-            "min_normal_force": {"type": "number", "exclusiveMinimum": 0, "x-unit": "force"},
+                     "uniqueItems": True, "default": ["x", "y"],
+                     "description": "which ZMP components are bounded"},
+            "min_normal_force": {"type": "number", "exclusiveMinimum": 0, "x-unit": "force",
+                                 "default": 1.0,
+                                 "description": "the sole must press on the ground with at "
+                                                "least this force (N)"},
         },
         "additionalProperties": False,
     }

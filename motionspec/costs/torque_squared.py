@@ -16,7 +16,10 @@ class TorqueSquared(Cost):
     type: ClassVar[str] = "torque_squared"
     params_schema: ClassVar[dict] = {
         "type": "object",
-        "properties": {"weight": {"type": "number", "exclusiveMinimum": 0}, "joints": JOINTS},
+        "properties": {
+            "weight": {"type": "number", "exclusiveMinimum": 0, "default": 1.0,
+                       "description": "factor on the integral"},
+            "joints": JOINTS},
         "additionalProperties": False,
     }
 
