@@ -56,4 +56,23 @@ INEQUALITY_KEYS: dict[str, Any] = {
                        "certificates use the real bounds, so a box inflated around the plan "
                        "has room on every side",
     },
+    "plan_margin": {
+        "type": ["number", "string"],
+        "description": "plan with every finite bound pulled inwards by this amount, in the "
+                       "term's unit (default 0); for one-sided bounds too, where a reserve "
+                       "has no span to take a fraction of; certificates use the real bounds",
+    },
 }
+
+
+def plan_margin_schema(unit: str | None) -> dict[str, Any]:
+    """``plan_margin`` for a term whose values are in ``unit`` (``"m"``, ``"N m"``, ...): a
+    quantity of that unit's kind when the unit is one of the spec files' SI units, else a
+    number in the term's unit."""
+    from motionspec.spec.units import UNITS
+
+    kinds = {next(iter(spellings)): kind for kind, spellings in UNITS.items() if spellings}
+    base = INEQUALITY_KEYS["plan_margin"]
+    if unit in kinds:
+        return {**base, **quantity(kinds[unit]), "minimum": 0}
+    return {**base, "type": "number", "minimum": 0}

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import casadi as ca
 import numpy as np
 
-from motionspec.constraints._schema import INEQUALITY_KEYS
+from motionspec.constraints._schema import INEQUALITY_KEYS, plan_margin_schema
 from motionspec.dynamics import Dynamics
 from motionspec.errors import SpecError
 from motionspec.spec.model import FootSpec, TaskSpec, TermSpec
@@ -206,7 +206,9 @@ class Inequality(Term):
         schema = cls.params_schema
         properties = schema.get("properties", {})
         if not all(key in properties for key in INEQUALITY_KEYS):
-            cls.params_schema = {**schema, "properties": {**INEQUALITY_KEYS, **properties}}
+            common = {**INEQUALITY_KEYS,
+                      "plan_margin": plan_margin_schema(getattr(cls, "unit", None))}
+            cls.params_schema = {**schema, "properties": {**common, **properties}}
 
     def __init__(self, spec: TermSpec, ctx: BuildContext) -> None:
         super().__init__(spec, ctx)
@@ -217,6 +219,9 @@ class Inequality(Term):
         if self.linear and "during" in spec.params:
             raise SpecError(spec.origin, f"during: {self.type} holds over the whole motion",
                             "remove 'during' (windows apply to state-dependent inequalities)")
+        if self.linear and "plan_margin" in spec.params:
+            raise SpecError(spec.origin, f"plan_margin: {self.type} is planned on its exact "
+                            "hull rows", "give reserve: (a fraction of each range) instead")
 
     @property
     def window(self) -> tuple[float, float]:
@@ -235,20 +240,31 @@ class Inequality(Term):
         """Fraction of each bound's span the planner keeps free (0: plan to the limit)."""
         return float(self.spec.params.get("reserve", 0.0))
 
+    @property
+    def plan_margin(self) -> float:
+        """Amount (the term's unit) every finite bound is pulled in for the planner."""
+        return float(self.spec.params.get("plan_margin", 0.0))
+
     def planning_bounds(self, safety: float) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds the planner uses: pulled inwards by ``safety + reserve`` of each span.
+        """The bounds the planner uses: pulled inwards by ``safety + reserve`` of each span,
+        plus ``plan_margin``.
 
         A one-sided bound (the other infinite) has no span; ``safety`` then scales the bound's
-        magnitude (at least 1 unit) and a reserve is refused, since no fraction is defined.
+        magnitude (at least 1 unit) and a reserve is refused, since no fraction is defined:
+        ``plan_margin`` is the one-sided bound's room.
         """
         span = self.upper - self.lower
         finite = np.isfinite(span)
         if self.reserve and not finite.all():
             raise SpecError(self.spec.origin, "reserve: needs two-sided bounds",
-                            "move the one-sided bound itself instead of reserving a margin")
+                            "give plan_margin: (an amount in the term's unit) for a "
+                            "one-sided bound")
+        if finite.any() and 2 * self.plan_margin >= span[finite].min():
+            raise SpecError(self.spec.origin, f"plan_margin: {self.plan_margin:.6g} leaves "
+                            "no room between the bounds", "give less than half the range")
         bound = np.where(np.isfinite(self.lower), self.lower, self.upper)
         pad = np.where(finite, (safety + self.reserve) * np.where(finite, span, 0.0),
-                       safety * np.maximum(np.abs(bound), 1.0))
+                       safety * np.maximum(np.abs(bound), 1.0)) + self.plan_margin
         return self.lower + pad, self.upper - pad
 
     def state_values(self, state: State) -> ca.SX | None:
