@@ -180,7 +180,8 @@ class Inequality(Term):
     """``lower <= value <= upper`` for every instant of the motion, or of its window.
 
     Every inequality also takes the keys of ``INEQUALITY_KEYS``: ``during`` (the window, for
-    pointwise terms) and ``reserve`` (a planning margin). They are added to each subclass's
+    pointwise terms), ``reserve`` (a planning margin, a fraction of a two-sided range) and
+    ``plan_margin`` (an amount in the term's ``unit``). They are added to each subclass's
     ``params_schema`` when the class is defined, so a plugin gets them without declaring them.
     """
 
@@ -240,11 +241,6 @@ class Inequality(Term):
         """Fraction of each bound's span the planner keeps free (0: plan to the limit)."""
         return float(self.spec.params.get("reserve", 0.0))
 
-    @property
-    def plan_margin(self) -> float:
-        """Amount (the term's unit) every finite bound is pulled in for the planner."""
-        return float(self.spec.params.get("plan_margin", 0.0))
-
     def planning_bounds(self, safety: float) -> tuple[np.ndarray, np.ndarray]:
         """The bounds the planner uses: pulled inwards by ``safety + reserve`` of each span,
         plus ``plan_margin``.
@@ -255,16 +251,17 @@ class Inequality(Term):
         """
         span = self.upper - self.lower
         finite = np.isfinite(span)
+        margin = float(self.spec.params.get("plan_margin", 0.0))
         if self.reserve and not finite.all():
             raise SpecError(self.spec.origin, "reserve: needs two-sided bounds",
                             "give plan_margin: (an amount in the term's unit) for a "
                             "one-sided bound")
-        if finite.any() and 2 * self.plan_margin >= span[finite].min():
-            raise SpecError(self.spec.origin, f"plan_margin: {self.plan_margin:.6g} leaves "
+        if finite.any() and 2 * margin >= span[finite].min():
+            raise SpecError(self.spec.origin, f"plan_margin: {margin:.6g} leaves "
                             "no room between the bounds", "give less than half the range")
         bound = np.where(np.isfinite(self.lower), self.lower, self.upper)
         pad = np.where(finite, (safety + self.reserve) * np.where(finite, span, 0.0),
-                       safety * np.maximum(np.abs(bound), 1.0)) + self.plan_margin
+                       safety * np.maximum(np.abs(bound), 1.0)) + margin
         return self.lower + pad, self.upper - pad
 
     def state_values(self, state: State) -> ca.SX | None:
