@@ -254,14 +254,21 @@ def _backend_class(task: TaskSpec) -> type[Backend]:
 
 
 def _check(stats: SolveStats, task: TaskSpec, problem: Problem, x: np.ndarray) -> None:
-    """A SolveError unless IPOPT succeeded. It names every constraint family the last
-    iterate breaks, worst first relative to the limits' spans (the limits that cannot be
-    met are among them), each by its worst excess in its unit."""
+    """A SolveError unless IPOPT succeeded, naming the likely cause.
+
+    It names every constraint family the last iterate breaks, worst first relative to the
+    limits' spans, each by its worst excess in its unit; the equalities it misses (label with
+    file:line, by how much); and the fix that fits: a one-sided bound broken at its limit
+    gets ``plan_margin`` or a moved bound, a fixed posture broken at its end (``posture:``)
+    a posture that stands, missed targets reachable targets.
+    """
     if stats.status in SUCCESS:
         return
     s = np.linspace(0.0, 1.0, DENSE_SAMPLES)
     values = state_values(problem, x, s)
     broken: dict[str, tuple[float, str]] = {}
+    one_sided: list[str] = []
+    at_ends = False
     for term in problem.inequalities:
         v = values[term.label]
         excess = np.where(term.active(s)[:, None],
@@ -271,13 +278,35 @@ def _check(stats: SolveStats, task: TaskSpec, problem: Problem, x: np.ndarray) -
                         np.maximum(np.abs(bound), 1.0))
         i, c = np.unravel_index(int(np.argmax(excess / span)), excess.shape)
         rel = float(excess[i, c] / span[c])
-        if rel > 0 and rel > broken.get(term.family, (0.0, ""))[0]:
+        if rel <= 0:
+            continue
+        if not np.isfinite(term.upper[c] - term.lower[c]):
+            one_sided.append(term.label)
+        at_ends |= bool(s[i] < 0.02 or s[i] > 0.98)
+        if rel > broken.get(term.family, (0.0, ""))[0]:
             broken[term.family] = (rel, f"{term.family} limits by {excess[i, c]:.3g} {term.unit} "
                                         f"({term.components[c]} at s = {s[i]:.3f})")
     ranked = sorted(broken.values(), reverse=True)
     hint = f"; its last iterate breaks the {', '.join(b for _, b in ranked)}" if ranked else ""
+    missed = sorted(((float(np.max(np.abs(r["residual"]))), r["name"])
+                     for r in equality_residuals(problem, x)), reverse=True)
+    missed = [(v, name) for v, name in missed if v > 1e-6]
+    if missed:
+        hint += "; it misses " + ", ".join(f"{name} by {v:.3g}" for v, name in missed[:3])
+    fixes = []
+    if one_sided:
+        fixes.append(f"a one-sided bound at its limit ({one_sided[0]}): give it plan_margin: "
+                     "or move the bound")
+    if at_ends and (task.posture.start or task.posture.end):
+        fixes.append("the fixed posture: check that posture.start / posture.end can stand "
+                     "(centre of mass over the support sole) and meets the limits")
+    if missed:
+        fixes.append("the targets: they may be out of reach within the limits and the "
+                     "duration (try nearer targets, more basis.coefficients or a wider "
+                     "duration range)")
+    fix = "; check " + "; ".join(fixes) if fixes else (
+        "; check that the equality targets are reachable within the limits")
     raise SolveError(
         f"{task.file}: IPOPT stopped with {stats.ipopt_status} after {stats.iterations} "
-        f"iterations{hint}; check that the equality targets are reachable within the "
-        "limits, or raise solver.max_iter"
+        f"iterations{hint}{fix}; or raise solver.max_iter"
     )
