@@ -348,11 +348,16 @@ def inflate(
         table.add_row(label, f(x_star[i]), f(lo[i]), f(hi[i]))
     _out.print(table)
     larger = box.larger
-    _out.print(f"a box 5% larger (delta {larger['delta']:.4g}): {larger['status']}"
-               + (f" ({larger['counterexample']['component']})"
-                  if larger.get("counterexample") else "")
-               + (f" (its budget ran out: {box.spec.max_pieces:,} pieces or inflate.seconds; "
-                  "--max-pieces raises the first)" if larger["status"] == "undecided" else ""))
+    ce = larger.get("counterexample")
+    why = ""
+    if ce:
+        why = f" ({ce['term'] + ': ' if ce.get('term') else ''}{ce['component']})"
+    elif larger["status"] == "undecided":
+        rows = larger.get("unproven") or []
+        why = (f" (its budget ran out: {box.spec.max_pieces:,} pieces or inflate.seconds; "
+               "--max-pieces raises the first"
+               + (f"; not proven: {'; '.join(rows[:3])}" if rows else "") + ")")
+    _out.print(f"a box 5% larger (delta {larger['delta']:.4g}): {larger['status']}{why}")
     _out.print(f"certified: {str(box_doc['certified']).lower()}; wrote {out}")
     if not box_doc["certified"]:
         raise typer.Exit(1)

@@ -113,6 +113,25 @@ class BoxCheck:
     min_margin: float | None  # smallest proven margin (-largest upper bound) if certified
     counterexample: dict | None = None
     tree: Partition | None = None  # the certificate's pieces, to replay it (if certified)
+    unproven: tuple[str, ...] = ()  # undecided: the rows (term: row) left unproven
+
+    def describe(self) -> str:
+        """What decided the check, for progress lines: the term and row of a counterexample
+        (at which instant, by how much) or the rows left unproven."""
+        text = f"{self.status} ({self.pieces} pieces)"
+        ce = self.counterexample
+        if ce:
+            where = f"{ce.get('term', '')}: " if ce.get("term") else ""
+            text += f": {where}{ce['component']}"
+            if ce.get("s") is not None:
+                text += f" at s = {ce['s']:.4f}"
+            if ce.get("excess") is not None:
+                text += f", past its limit by {ce['excess']:.3g}"
+        elif self.unproven:
+            more = len(self.unproven) - 3
+            text += ": not proven " + "; ".join(self.unproven[:3]) + (
+                f" and {more} more" if more > 0 else "")
+        return text
 
 
 def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
@@ -130,7 +149,8 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
         corner = _worst_linear_corner(problem, x_lo, x_hi, lin_bad[0])
         return BoxCheck("hull", 0, None, {
             "x": (corner if corner is not None else x_hi)[moving].tolist(), "s": None,
-            "component": f"{lin_bad[0]} limits (B-spline convex hull)", "excess": None})
+            "component": f"{lin_bad[0]} limits (B-spline convex hull)", "excess": None,
+            "term": next(t.label for t in problem.linear if t.family == lin_bad[0])})
     sampled = _sampled_counterexample(problem, x_lo, x_hi, moving)
     if sampled is not None:
         return BoxCheck("counterexample", 0, None, sampled)
@@ -141,9 +161,13 @@ def check_box(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Bac
     if cert.violations:
         s, c, v, x = max(cert.violations, key=lambda item: item[2])
         return BoxCheck("counterexample", cert.enclosures, None, {
-            "s": s, "component": cert.components[c], "excess": v, "x": x[moving].tolist()})
+            "s": s, "component": cert.components[c], "excess": v, "x": x[moving].tolist(),
+            "term": problem.row_term(c).label})
     if not cert.certified:
-        return BoxCheck("undecided", cert.enclosures, None)
+        rows = dict.fromkeys(f"{problem.row_term(c).label}: {cert.components[c]}"
+                             for _, _, c, _ in sorted(cert.overestimated,
+                                                      key=lambda item: -item[3]))
+        return BoxCheck("undecided", cert.enclosures, None, unproven=tuple(rows))
     return _certified(cert)
 
 
@@ -200,8 +224,10 @@ def _sampled_counterexample(problem: Problem, x_lo: np.ndarray, x_hi: np.ndarray
         for family, worst in m.worst.items():
             if worst < 0:
                 comp, at = m.where[family]
+                owner = next((t.label for t in problem.pointwise
+                              if t.family == family and comp in t.components), None)
                 return {"x": x[moving].tolist(), "s": at, "component": comp,
-                        "excess": -worst}
+                        "excess": -worst, "term": owner}
     return None
 
 
@@ -455,7 +481,7 @@ def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = Non
         result = check_box(problem, *box(d), backend, spec, weights, deadline)
         history.append({"delta": d, "status": result.status, "pieces": result.pieces,
                         "seconds": round(time.perf_counter() - t0, 3)})
-        say(f"delta {d:.4g}: {result.status} ({result.pieces} pieces)")
+        say(f"delta {d:.4g}: {result.describe()}")
         return result
 
     history: list[dict] = []
@@ -485,8 +511,17 @@ def inflate(problem: Problem, x_star: np.ndarray, spec: InflateSpec | None = Non
                 d_z = float(np.max(np.where(z < 0, -z / w_lo, z / w_hi)))
                 d = min(d, d_z) if d_z > best else d
             d_hi = d
-    # Maximality: a box 5% larger in delta is refuted or not certifiable.
+    # Maximality: a box 5% larger in delta is refuted or not certifiable. One that certifies
+    # (the bisection stops within the tolerance, and a box's certificate is not monotone in
+    # delta under a piece budget) is kept, and the next 5% tried, while time remains.
     r = test(1.05 * best) if best > 0 else BoxCheck("undecided", 0, None)
-    larger = {"delta": 1.05 * best, "status": r.status, "counterexample": r.counterexample}
+    while r.status == "certified" and (d_next := 1.05 * best) < limit:
+        best, best_check = d_next, r
+        if time.perf_counter() >= deadline:
+            r = BoxCheck("undecided", 0, None)
+            break
+        r = test(1.05 * best)
+    larger = {"delta": 1.05 * best, "status": r.status, "counterexample": r.counterexample,
+              "unproven": list(r.unproven)}
     return FeasibleBox(x_star, spec, w_lo, w_hi, best, best_check, larger, counterexamples,
                        history, time.perf_counter() - start)

@@ -244,3 +244,24 @@ def test_inflate_parameters_option_grows_those_parameters(kick_plan, tmp_path) -
     sol = replanner.replan(target)
     assert sol.ok and replanner.in_box(sol.x)
     assert sol.targets == pytest.approx(target, abs=1e-12)
+
+
+def test_progress_names_the_term_that_stops_the_box(kick) -> None:
+    """Each refuted box names the term (label with file:line), row, instant and excess."""
+    problem, x_star = kick
+    i = 1 + problem.joints.index("R_LR_R_LAA_joint") * problem.basis.n_free + 2
+    spec = InflateSpec((i,), ("R_LR_R_LAA_joint[2]",), tolerance=0.05, seconds=120.0,
+                       weights={"lower": [1.0], "upper": [1.0]})
+    lines: list[str] = []
+    box = inflate(problem, x_star, spec, progress=lines.append)
+    refuted = box.counterexamples + [c for c in [box.larger["counterexample"]] if c]
+    assert refuted, box.history
+    labels = {t.label for t in problem.inequalities}
+    assert all(c["term"] in labels and ".yaml:" in c["term"] for c in refuted), refuted
+    said = [line for line in lines if "counterexample" in line or "hull" in line]
+    assert len(said) == len(refuted)
+    for c, line in zip(refuted, said, strict=True):
+        assert c["term"] in line and c["component"] in line
+        if c.get("s") is not None:
+            assert " at s = " in line and "past its limit by" in line
+    assert box.larger["status"] != "certified"

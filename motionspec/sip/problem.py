@@ -69,6 +69,16 @@ class InequalityGraphs:
 
         return certificate_function(self)
 
+    def row_term(self, row: int) -> Inequality:
+        """The pointwise term that owns certificate row ``row`` (for messages: its label
+        names the task file and line)."""
+        component = self.certificate_function[1].component[row]
+        for term in self.pointwise:
+            if component < len(term.components):
+                return term
+            component -= len(term.components)
+        raise IndexError(f"certificate row {row} has no term")
+
     @property
     def pointwise(self) -> tuple[Inequality, ...]:
         """Inequalities evaluated from the state at an instant (torque, ZMP, ...)."""
