@@ -8,6 +8,7 @@ loader accepts. Built-ins and installed plugins are listed alike, from the regis
 from __future__ import annotations
 
 import inspect
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,13 +84,15 @@ def describe(cls: Any, name: str) -> TermDoc:
         for key, sub in (schema.get("properties") or {}).items())
     doc = inspect.getdoc(cls) or ""
     return TermDoc(name, str(getattr(cls, "kind", "?")), getattr(cls, "family", None),
-                   getattr(cls, "unit", None), " ".join(doc.split("\n\n")[0].split()),
+                   getattr(cls, "unit", None),
+                   " ".join(doc.split("\n\n")[0].split()).replace("``", "`"),
                    f"{cls.__module__}.{cls.__qualname__}", keys)
 
 
 def catalog(registries: registry.TermRegistries | None = None,
-            name: str | None = None) -> list[TermDoc]:
-    """Every registered constraint and cost term (or only ``name``), sorted by kind and name.
+            name: str | None = None, builtin: bool = False) -> list[TermDoc]:
+    """Every registered constraint and cost term (or only ``name``; with ``builtin`` only
+    motionspec's own), sorted by kind and name.
 
     Raises :class:`SpecError` (bad input) listing the valid names when ``name`` is not
     registered.
@@ -100,5 +103,27 @@ def catalog(registries: registry.TermRegistries | None = None,
     if name is not None and not found:
         valid = ", ".join(sorted({*registries.constraints.names(), *registries.costs.names()}))
         raise SpecError("terms", f"unknown term {name!r}", f"valid: {valid}")
+    if builtin:
+        found = [d for d in found if d.source.startswith("motionspec.")]
     order = {"cost": 0, "equality": 1, "inequality": 2}
     return sorted(found, key=lambda t: (order.get(t.kind, 3), t.name))
+
+
+def markdown(docs: list[TermDoc]) -> str:
+    """The term reference as Markdown (``docs/terms.md`` is this, for the built-in terms)."""
+    out = ["# Term reference", "",
+           "Every built-in term with its keys, generated from the schemas that validate them "
+           "(`motionspec terms NAME` prints the same for any installed term). Quantities take a "
+           "bare number in SI units or a string with a unit of the kind shown.", ""]
+    for doc in docs:
+        what = doc.kind + (f", family `{doc.family}`, values in {doc.unit}" if doc.family
+                           else "")
+        out += [f"## `{doc.name}` ({what})", "", doc.summary, "",
+                "| key | type | unit | default | description |", "|---|---|---|---|---|"]
+        for key in doc.keys:
+            default = "required" if key.required else (
+                "" if key.default is None else f"`{json.dumps(key.default)}`")
+            cells = (f"`{key.name}`", key.type, key.unit or "", default, key.description)
+            out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        out.append("")
+    return "\n".join(out)

@@ -165,13 +165,21 @@ def validate(task: Annotated[Path, typer.Argument(help="task (or robot) YAML fil
 
 
 @app.command()
-def terms(name: Annotated[str | None, typer.Argument(help="one term's type name")] = None
-          ) -> None:
+def terms(
+    name: Annotated[str | None, typer.Argument(help="one term's type name")] = None,
+    markdown: Annotated[bool, typer.Option(help="print Markdown (docs/terms.md is "
+                                           "`motionspec terms --markdown --builtin`)")] = False,
+    builtin: Annotated[bool, typer.Option(help="motionspec's own terms only")] = False,
+) -> None:
     """List the built-in and installed plugin terms with their keys, units and defaults."""
     from motionspec.catalog import catalog
+    from motionspec.catalog import markdown as as_markdown
 
     with _errors():
-        docs = catalog(name=name)
+        docs = catalog(name=name, builtin=builtin)
+    if markdown:
+        sys.stdout.write(as_markdown(docs) + "\n")
+        return
     for doc in docs:
         what = f"{doc.kind}" + (f", {doc.family} ({doc.unit})" if doc.family else "")
         table = Table(title=f"{doc.name}: {what} — {doc.summary}", title_justify="left")

@@ -58,3 +58,14 @@ def test_an_unknown_term_is_one_line_exit_2() -> None:
     result = CliRunner().invoke(app, ["terms", "zpm"])
     assert result.exit_code == 2
     assert len(result.output.strip().splitlines()) == 1
+
+
+def test_the_term_reference_in_docs_is_current() -> None:
+    """docs/terms.md is generated; regenerate it with ``motionspec terms --markdown
+    --builtin > docs/terms.md`` when a built-in term's schema changes."""
+    from conftest import ROOT
+
+    from motionspec.catalog import markdown
+
+    expected = markdown(catalog(builtin=True)) + "\n"
+    assert (ROOT / "docs" / "terms.md").read_text(encoding="utf-8") == expected
