@@ -33,12 +33,13 @@ GHOSTS = 8  # sampled motions of a box kept for the 3D view's ghosts
 
 @dataclass
 class Curves:
-    """Joint positions, ZMP and kicking-foot x of one motion on ``SAMPLES`` instants."""
+    """Joint positions, ZMP and the moving foot's position of one motion on ``SAMPLES``
+    instants."""
 
     t: np.ndarray  # s
     q: np.ndarray  # (n_joints, n) rad
     zmp: np.ndarray  # (2, n) m
-    foot_x: np.ndarray | None  # (n,) m, or None without a moving frame
+    foot: np.ndarray | None  # (3, n) m (x, y, z in the support sole frame), or None
 
 
 @dataclass
@@ -48,7 +49,7 @@ class Envelope:
     s: np.ndarray
     q: tuple[np.ndarray, np.ndarray]
     zmp: tuple[np.ndarray, np.ndarray]
-    foot_x: tuple[np.ndarray, np.ndarray] | None
+    foot: tuple[np.ndarray, np.ndarray] | None  # (3, n) each
     motions: int
     durations: tuple[float, float]
     # (T, control points) of the first sampled motions, drawn as ghosts in the 3D view.
@@ -86,7 +87,7 @@ def _curves(motion: Motion, frame: str | None, s: np.ndarray) -> Curves:
     foot = None
     if frame is not None:
         fun = motion.dynamics.frame(frame).map(len(s))
-        foot = np.asarray(fun(q, qd)[0])[0]
+        foot = np.asarray(fun(q, qd)[0])
     return Curves(s * motion.duration, q, zmp, foot)
 
 
@@ -109,12 +110,12 @@ def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
         c = _curves(motion.with_trajectory(float(x[0]), ctrl), frame, s)
         if q_lo is None:
             q_lo, q_hi, z_lo, z_hi = c.q, c.q, c.zmp, c.zmp
-            f_lo = f_hi = c.foot_x
+            f_lo = f_hi = c.foot
             continue
         q_lo, q_hi = np.minimum(q_lo, c.q), np.maximum(q_hi, c.q)
         z_lo, z_hi = np.minimum(z_lo, c.zmp), np.maximum(z_hi, c.zmp)
-        if c.foot_x is not None:
-            f_lo, f_hi = np.minimum(f_lo, c.foot_x), np.maximum(f_hi, c.foot_x)
+        if c.foot is not None:
+            f_lo, f_hi = np.minimum(f_lo, c.foot), np.maximum(f_hi, c.foot)
     durations = (float(min(x[0] for x in xs)), float(max(x[0] for x in xs)))
     return Envelope(s, (q_lo, q_hi), (z_lo, z_hi),
                     None if f_lo is None else (f_lo, f_hi), len(xs), durations, ghosts)
@@ -247,35 +248,41 @@ def fig_envelope(data: ShowData) -> Figure:
     return fig
 
 
-def _x_targets(doc: dict[str, Any], frame: str | None) -> dict[str, float]:
-    """Named targets that set ``frame``'s x position in the task (e.g. a ball or a landing)."""
+def _axis_targets(doc: dict[str, Any], frame: str | None) -> dict[str, dict[str, float]]:
+    """Per axis, the named targets that set ``frame``'s position along it in the task (a
+    ball, a landing)."""
     targets = doc.get("task", {}).get("targets", {})
-    out = {}
+    out: dict[str, dict[str, float]] = {a: {} for a in "xyz"}
     for eq in doc.get("task", {}).get("spec", {}).get("equalities", []) or []:
         if isinstance(eq, dict) and eq.get("type") == "frame_position" \
                 and eq.get("frame") == frame and isinstance(eq.get("value"), dict):
-            name = eq["value"].get("x")
-            if isinstance(name, str) and name in targets:
-                out[name] = float(targets[name])
+            for axis in "xyz":
+                name = eq["value"].get(axis)
+                if isinstance(name, str) and name in targets:
+                    out[axis][name] = float(targets[name])
     return out
 
 
 def fig_foot(data: ShowData) -> Figure:
-    """The moving foot's x(t) and, for a box, its envelope (seed's figure 10)."""
+    """The moving foot's x, y and z over time and, for a box, their envelopes (x: the seed's
+    figure 10; y and z show a side kick's sweep and a step's height)."""
     c, m = data.curves, data.motion
-    fig, ax = plt.subplots(figsize=(7, 3.8))
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     s_plan = c.t / m.duration
-    if data.envelope is not None and data.envelope.foot_x is not None:
-        lo, hi = data.envelope.foot_x
-        ax.fill_between(data.envelope.s, 100 * lo, 100 * hi, color="C1", alpha=0.3,
-                        label=f"envelope of {data.envelope.motions} motions of the box")
-    ax.plot(s_plan, 100 * c.foot_x, color="C1", lw=1.5, label=data.doc["kind"])
-    for name, value in _x_targets(data.doc, data.moving_frame).items():
-        ax.axhline(100 * value, color="k", ls=":", lw=1, label=name)
-    ax.set_xlabel("s = t / T")
-    ax.set_ylabel(f"{data.moving_frame} x (cm)")
-    ax.set_title(f"moving foot {data.moving_frame}: x in the support sole frame")
-    ax.legend(fontsize=8)
+    targets = _axis_targets(data.doc, data.moving_frame)
+    env = data.envelope.foot if data.envelope is not None else None
+    for k, (ax, axis) in enumerate(zip(axes, "xyz", strict=True)):
+        if env is not None:
+            ax.fill_between(data.envelope.s, 100 * env[0][k], 100 * env[1][k], color="C1",
+                            alpha=0.3, label=f"envelope of {data.envelope.motions} motions "
+                                             "of the box")
+        ax.plot(s_plan, 100 * c.foot[k], color="C1", lw=1.5, label=data.doc["kind"])
+        for name, value in targets[axis].items():
+            ax.axhline(100 * value, color="k", ls=":", lw=1, label=name)
+        ax.set_ylabel(f"{axis} (cm)")
+        ax.legend(fontsize=7, loc="best")
+    axes[-1].set_xlabel("s = t / T")
+    axes[0].set_title(f"moving foot {data.moving_frame}: position in the support sole frame")
     fig.tight_layout()
     return fig
 
