@@ -789,6 +789,44 @@ def _replan_atlas(folder: Path, items: list[str], closest: bool,
 
 
 @app.command()
+def simulate(
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="the simulation report (JSON) to write")] = None,
+    controller: Annotated[str, typer.Option(
+        help="feedforward (planned torque + joint PD), torque (planned torque only) or "
+             "position (PD only)")] = "feedforward",
+    kp: Annotated[str, typer.Option(help="PD stiffness, N m/rad")] = "100",
+    kd: Annotated[str, typer.Option(help="PD damping, N m s/rad")] = "1",
+    friction: Annotated[str, typer.Option(help="friction coefficient of soles and floor")] = "1",
+    hold: Annotated[str, typer.Option(help="how long q(T) is held after the motion")] = "1 s",
+    settle: Annotated[str, typer.Option(help="how long q(0) is held before it")] = "0.2 s",
+    dt: Annotated[str, typer.Option(help="MuJoCo time step")] = "0.25 ms",
+    samples: Annotated[str, typer.Option(
+        help="a box result: also simulate this many motions drawn from the box")] = "0",
+    robot: Annotated[Path | None, typer.Option(
+        help="robot file (default: the one the result's task names)")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Play a result in MuJoCo on a floor (settle in q(0), the motion, hold q(T)) and report
+    whether it fell or rocked onto a sole edge, the CoP against the planned ZMP, slip, tilt,
+    frame and torque errors; exit 1 when it fell or rocked (or the model does not reproduce
+    the plan's dynamics)."""
+    with _errors():
+        from motionspec.simulate.command import parse_options, run_command
+
+        options, n_samples = parse_options(controller, kp, kd, friction, hold, settle, dt,
+                                           samples)
+        out = _output_path(output) if output is not None else None
+        with _progress(quiet) as say:
+            sim, text = run_command(result, options, robot, n_samples, out, say)
+    for item in text:
+        _out.print(item)
+    if not sim.ok:
+        raise typer.Exit(1)
+
+
+@app.command()
 def show(
     result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan), or an "
                                                 "atlas folder (its coverage map)")],
