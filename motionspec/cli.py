@@ -836,6 +836,9 @@ def show(
         "--html", help="one self-contained HTML report to write")] = None,
     reach: Annotated[Path | None, typer.Option(
         "--reach", help="reach JSON (motionspec reach) for the reachable outputs map")] = None,
+    sim: Annotated[Path | None, typer.Option(
+        "--sim", help="simulation report (motionspec simulate -o) of RESULT: CoP against "
+                      "the ZMP and the sole tilt")] = None,
     live: Annotated[bool, typer.Option(
         "--live", help="serve the 3D view on meshcat's local server (loopback) until Ctrl-C")
     ] = False,
@@ -862,7 +865,7 @@ def show(
 
             written = show_atlas(result, output, html)
         elif output is not None or html is not None:
-            written = run_show(result, output, html, reach)
+            written = run_show(result, output, html, reach, sim)
         else:
             written = []  # --live alone
     if not quiet and written:

@@ -22,16 +22,17 @@ __all__ = ["serve_live", "show"]
 
 
 def show(result: str | Path, folder: str | Path | None = None, html: str | Path | None = None,
-         reach: str | Path | None = None) -> list[Path]:
+         reach: str | Path | None = None, sim: str | Path | None = None) -> list[Path]:
     """Write the figures of ``result`` into ``folder`` (PNG and SVG) and/or the report
-    ``html``; returns the files written.
+    ``html``; returns the files written. ``sim``: a ``motionspec simulate -o`` report of
+    ``result``, drawn as the ``simulation`` figure (CoP against the ZMP, sole tilt).
 
     Everything is rendered before anything is written, then written all or none
     (:func:`motionspec.result.atomic_write_files`): a failure leaves no partial figure set.
     """
     from motionspec.result import atomic_write_files
 
-    data = load(result, reach)
+    data = load(result, reach, sim=sim)
     figs = figures(data)
     try:
         files: dict[Path, bytes] = {}

@@ -65,6 +65,7 @@ class ShowData:
     moving_frame: str | None
     envelope: Envelope | None = None
     reach: dict[str, Any] | None = None
+    sim: dict[str, Any] | None = None  # a motionspec simulate report of this result
     figures: dict[str, Figure] = field(default_factory=dict)
 
     @property
@@ -121,7 +122,7 @@ def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
 
 
 def load(path: str | Path, reach: str | Path | None = None,
-         box_motions: int = BOX_MOTIONS) -> ShowData:
+         box_motions: int = BOX_MOTIONS, sim: str | Path | None = None) -> ShowData:
     """Rebuild the motion of a result file and sample what the figures need."""
     path = Path(path)
     motion = Motion.from_file(path)
@@ -134,6 +135,10 @@ def load(path: str | Path, reach: str | Path | None = None,
         data.envelope = _envelope(motion, path, frame, box_motions)
     if reach is not None:
         data.reach = read_reach(reach)
+    if sim is not None:
+        from motionspec.show.simulation import read_sim
+
+        data.sim = read_sim(sim, path)
     return data
 
 
@@ -404,6 +409,10 @@ def figures(data: ShowData) -> dict[str, Figure]:
         out["foot"] = fig_foot(data)
     if data.reach is not None:
         out["reach"] = fig_reach(data)
+    if data.sim is not None:
+        from motionspec.show.simulation import fig_simulation
+
+        out["simulation"] = fig_simulation(data.sim)
     out["certificate"] = fig_certificate(data)
     out["binding"] = fig_binding(data)
     data.figures = out

@@ -103,10 +103,10 @@ T = {data.motion.duration:.4f} s, certified: {html.escape(str(doc.get('certified
 <iframe id="scene" title="3D view" width="800" height="560" srcdoc="{html.escape(view)}">
 </iframe>
 <p>meshcat: {html.escape(what)}, {info['frames']} frames at {info['fps']} per second of
-motion (real timing, looping); t = <span id="time">0</span> s. Blue: the support sole (the
-ZMP bounds), red line: the ZMP, red ball and axes: the task's target at the contact
-instant.{html.escape(ghosts)} Drag to turn, scroll to zoom; "Open Controls" pauses and
-scrubs the animation.</p>
+motion (real timing, looping); t = <span id="time">0</span> s. Grey: the floor (the support
+sole's plane). Blue: the support sole (the ZMP bounds), red line: the ZMP, red ball and
+axes: the task's target at the contact instant.{html.escape(ghosts)} Drag to turn, scroll
+to zoom; "Open Controls" pauses and scrubs the animation.</p>
 <script>{_SCRIPT}</script>
 {_tables(doc)}
 <h2>Figures</h2>

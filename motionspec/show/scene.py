@@ -44,6 +44,7 @@ from motionspec.show.figures import GHOSTS, ShowData
 
 FPS = 60  # animation frames per second of motion time (the motion plays at its real speed)
 ROBOT = "robot"  # meshcat path of the robot's root node
+FLOOR = 2.0  # m, side of the floor drawn at the support sole's plane
 # The only URLs in meshcat's viewer script, neither of them fetched by the static page: the
 # XHTML namespace (a name passed to document.createElementNS) and the default address of
 # Viewer.connect(), the live server's websocket on the page's own host, which only a page
@@ -232,6 +233,11 @@ def _surroundings(vis: meshcat.Visualizer, data: ShowData) -> None:
     sole.set_object(g.Box([x1 - x0, y1 - y0, 0.002]),
                     g.MeshLambertMaterial(color=0x3C78DC, opacity=0.45, transparent=True))
     sole.set_transform(tf.translation_matrix([(x0 + x1) / 2, (y0 + y1) / 2, -0.001]))
+    # The floor: the support sole's plane (z = 0), drawn just below the sole's plate.
+    vis["task/floor"].set_object(g.Box([FLOOR, FLOOR, 0.002]),
+                                 g.MeshLambertMaterial(color=0x9A9A9A, opacity=0.5,
+                                                       transparent=True))
+    vis["task/floor"].set_transform(tf.translation_matrix([0.0, 0.0, -0.003]))
     zmp = data.curves.zmp
     trace = np.vstack([zmp, np.full(zmp.shape[1], 0.002)])
     vis["task/zmp"].set_object(_line(trace, 0xD62728))

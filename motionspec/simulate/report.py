@@ -11,16 +11,17 @@ motion's start; the settle phase has t < 0):
   the plan): instants, largest torque and ZMP errors (absolute and relative), ``ok``;
 - ``runs``: one per motion (``X*``, then box samples), each with ``fell`` (``fell_at``,
   ``fell_why``), ``tilt_max``, ``slip_max``, ``yaw_max`` (support sole), ``edge_time``
-  (time with a support corner carrying no load: rocking on an edge or lifted) and
-  ``edge_first``, ``cop_margin_min`` (support CoP to the rectangle's boundary),
-  ``cop_error_max`` / ``cop_error_rms`` (CoP of every sole in contact against the planned
-  ZMP over [0, T]) and ``cop_error_hold`` (against q(T)'s static ZMP during the hold),
-  ``friction_used`` (max |f_t| / f_n at the support sole), ``other_contact_time`` and
-  ``other_force_max`` (the other soles), ``torque_error_*`` (applied against planned
-  torque over [0, T]) and ``torque_over_limit``, ``frames`` (planned and simulated position
-  of each frame_position equality's frame at its instant, world = the support sole frame
-  where the robot was placed); the first run also has ``series`` (decimated time series:
-  t, cop_x/y, zmp_x/y, support_cop_x/y, tilt, slip, corners, support_force, other_force);
+  (time with at most two support corners loaded: rocking on an edge or a corner),
+  ``edge_first``, ``corner_time`` (time with a corner unloaded: three still hold the sole),
+  ``cop_margin_min`` (support CoP to the rectangle's boundary), ``cop_error_max`` /
+  ``cop_error_rms`` (CoP of every sole in contact against the planned ZMP over [0, T]),
+  ``cop_error_hold`` (against q(T)'s static ZMP during the hold), ``friction_used``
+  (max |f_t| / f_n at the support sole), ``other_contact_time`` and ``other_force_max``
+  (the other soles), ``torque_error_*`` (applied against planned torque over [0, T]),
+  ``torque_over_limit``, ``frames`` (planned and simulated position of each
+  frame_position equality's frame at its instant, world = the support sole frame where the
+  robot was placed); the first run also has ``series`` (decimated time series: t, cop_x/y,
+  zmp_x/y, support_cop_x/y, tilt, slip, corners, support_force, other_force);
 - ``ok`` and ``exit_code`` (0, or 1 when the transfer failed or a motion fell or rocked).
 """
 
@@ -54,6 +55,7 @@ def run_document(run: Run, series: bool) -> dict[str, Any]:
         "duration": run.duration, "fell": run.fell, "fell_at": _num(run.fell_at),
         "fell_why": run.fell_why, "tilt_max": run.tilt_max, "slip_max": run.slip_max,
         "yaw_max": run.yaw_max, "edge_time": run.edge_time, "edge_first": _num(run.edge_first),
+        "corner_time": run.corner_time,
         "cop_margin_min": run.cop_margin_min, "cop_error_max": _num(run.cop_error_max),
         "cop_error_rms": _num(run.cop_error_rms), "cop_error_hold": run.cop_error_hold,
         "friction_used": run.friction_used, "other_contact_time": run.other_contact_time,
@@ -148,6 +150,7 @@ def _cells(r: Run) -> list[str]:
     edge = "0" if not r.edge else f"{1000 * r.edge_time:.1f} ms from t = {r.edge_first:.3f} s"
     errs = [f.error for f in r.frames if f.error is not None]
     return [f"{r.duration:.3f} s", fell, f"{r.tilt_max:.2f} deg", _mm(r.slip_max), edge,
+            f"{1000 * r.corner_time:.1f} ms",
             _mm(r.cop_margin_min), f"{_mm(r.cop_error_max)} / {_mm(r.cop_error_rms)}",
             _mm(r.cop_error_hold), f"{r.friction_used:.3f}",
             f"{1000 * r.other_contact_time:.0f} ms, max {r.other_force_max:.1f} N",
@@ -157,7 +160,8 @@ def _cells(r: Run) -> list[str]:
 
 
 _ROWS = ("duration T", "fell", "support sole tilt, max", "support sole slip, max",
-         "on an edge (corner unloaded)", "CoP margin to the sole edge, min",
+         "on an edge (<= 2 corners loaded)", "a corner unloaded (3 hold it)",
+         "CoP margin to the sole edge, min",
          "CoP - planned ZMP, max / rms", "CoP - ZMP(T) during the hold, max",
          "friction used |f_t| / f_n, max", "other sole in contact",
          "torque applied - planned, max / rms", "torque beyond its limit, max",

@@ -113,8 +113,9 @@ class Run:
     tilt_max: float  # deg
     slip_max: float  # m, support sole origin's horizontal travel from where it was placed
     yaw_max: float  # deg
-    edge_time: float  # s with a support corner unloaded (rocking on an edge or lifted)
+    edge_time: float  # s with at most two support corners loaded: rocking on an edge
     edge_first: float | None
+    corner_time: float  # s with a support corner unloaded (three may still hold the sole)
     cop_margin_min: float  # m, CoP to the sole rectangle's boundary (negative: outside)
     cop_error_max: float  # m, |CoP of all soles - planned ZMP| over [0, T]
     cop_error_rms: float
@@ -302,7 +303,10 @@ def _summarise(sim: SimModel, motion, options: SimOptions,
     yaw = np.abs(np.degrees(np.arctan2(sole[:, 6], sole[:, 3])))
     corners, cop, fn_sup, ratio, fn_other, cop_all = (meas[:, 0], meas[:, 1:3], meas[:, 3],
                                                        meas[:, 4], meas[:, 5], meas[:, 6:8])
-    edge = after & (corners < 4)
+    # Three loaded corners hold a rigid sole statically (the CoP inside their triangle); on
+    # two or fewer it turns about an edge (or a diagonal) or a corner: the CoP is on a line.
+    edge = after & (corners <= 2)
+    lifted = after & (corners < 4)
     (x0, x1), (y0, y1) = sim.support.x, sim.support.y
     loaded = after & (fn_sup > load)
     margin = np.min(np.stack([cop[:, 0] - x0, x1 - cop[:, 0], cop[:, 1] - y0,
@@ -342,6 +346,7 @@ def _summarise(sim: SimModel, motion, options: SimOptions,
         tilt_max=peak(tilt, after | (fell_at is not None)), slip_max=peak(slip, after),
         yaw_max=peak(yaw, after), edge_time=float(np.count_nonzero(edge) * dt),
         edge_first=float(t[first[0]]) if first.size else None,
+        corner_time=float(np.count_nonzero(lifted) * dt),
         cop_margin_min=float(np.min(margin[loaded])) if np.any(loaded) else 0.0,
         cop_error_max=float(err_m.max()) if err_m.size else math.nan,
         cop_error_rms=float(np.sqrt(np.mean(err_m**2))) if err_m.size else math.nan,
