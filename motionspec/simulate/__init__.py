@@ -23,8 +23,8 @@ from motionspec.errors import MotionspecError, Origin, SpecError
 from motionspec.simulate.model import SimModel, Transfer, build_model, check_transfer
 from motionspec.simulate.run import CONTROLLERS, Run, SimOptions, run
 
-__all__ = ["CONTROLLERS", "SimOptions", "Simulation", "TransferError", "robot_file_of",
-           "simulate"]
+__all__ = ["CONTROLLERS", "SimOptions", "Simulation", "TransferError", "equalities_of",
+           "robot_file_of", "simulate"]
 
 
 class TransferError(MotionspecError):

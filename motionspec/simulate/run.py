@@ -55,6 +55,7 @@ class SimOptions:
     record_rate: float = 500.0
     tilt_limit: float = 15.0
     drop_limit: float = 0.3
+    stop_on_fall: bool = True  # False: run to the end of the hold anyway (benchmarks)
 
     def __post_init__(self) -> None:
         def bad(flag: str, value: object, fix: str) -> SpecError:
@@ -267,14 +268,16 @@ def run(sim: SimModel, motion, options: SimOptions,
             e = eq_steps[k]
             eq_sim[e] = tuple(float(v) for v in d.site_xpos[frame_site[equalities[e][1]]])
         t = (k - n_settle) * dt
-        if rot[2, 2] < tilt_cos:
+        if fell_at is not None:
+            pass
+        elif rot[2, 2] < tilt_cos:
             fell_at = t
             fell_why = f"support sole tilted {math.degrees(math.acos(max(-1, rot[2, 2]))):.1f} deg"
         elif d.xpos[root][2] < floor_z:
             fell_at = t
             fell_why = (f"base dropped {1000 * (base_z0 - d.xpos[root][2]):.0f} mm "
                         f"(of {1000 * base_z0:.0f} mm)")
-        if fell_at is not None:
+        if fell_at is not None and options.stop_on_fall:
             last = k
             break
         if say is not None and k and k % report_every == 0:
