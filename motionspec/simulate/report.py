@@ -18,7 +18,9 @@ motion's start; the settle phase has t < 0):
   ``cop_error_hold`` (against q(T)'s static ZMP during the hold), ``friction_used``
   (max |f_t| / f_n at the support sole), ``other_contact_time`` and ``other_force_max``
   (the other soles), ``torque_error_*`` (applied against planned torque over [0, T]),
-  ``torque_over_limit``, ``frames`` (planned and simulated position of each
+  ``torque_over_limit``, ``clearance`` (per other sole, the plan's lowest corner height
+  above the floor and its instant s: negative, the plan drives it into the floor),
+  ``frames`` (planned and simulated position of each
   frame_position equality's frame at its instant, world = the support sole frame where the
   robot was placed); the first run also has ``series`` (decimated time series: t, cop_x/y,
   zmp_x/y, support_cop_x/y, tilt, slip, corners, support_force, other_force);
@@ -62,6 +64,8 @@ def run_document(run: Run, series: bool) -> dict[str, Any]:
         "other_force_max": run.other_force_max, "torque_error_max": run.torque_error_max,
         "torque_error_rms": run.torque_error_rms, "torque_error_joint": run.torque_error_joint,
         "torque_over_limit": run.torque_over_limit,
+        "clearance": {frame: {"lowest": low, "s": at}
+                      for frame, (low, at) in run.clearance.items()},
         "frames": [{"name": f.name, "frame": f.frame, "at": f.at, "planned": list(f.planned),
                     "simulated": None if f.simulated is None else list(f.simulated),
                     "error": _num(f.error)} for f in run.frames],
@@ -156,7 +160,9 @@ def _cells(r: Run) -> list[str]:
             f"{1000 * r.other_contact_time:.0f} ms, max {r.other_force_max:.1f} N",
             f"{r.torque_error_max:.3g} / {r.torque_error_rms:.3g} N m "
             f"({r.torque_error_joint})", f"{r.torque_over_limit:.3g} N m",
-            _mm(max(errs)) if errs else ("fell before" if r.frames else "-")]
+            _mm(max(errs)) if errs else ("fell before" if r.frames else "-"),
+            ", ".join(f"{f} {_mm(low)} at s {at:.2f}" for f, (low, at) in r.clearance.items())
+            or "-"]
 
 
 _ROWS = ("duration T", "fell", "support sole tilt, max", "support sole slip, max",
@@ -165,7 +171,7 @@ _ROWS = ("duration T", "fell", "support sole tilt, max", "support sole slip, max
          "CoP - planned ZMP, max / rms", "CoP - ZMP(T) during the hold, max",
          "friction used |f_t| / f_n, max", "other sole in contact",
          "torque applied - planned, max / rms", "torque beyond its limit, max",
-         "frame error at the equalities, max")
+         "frame error at the equalities, max", "planned lowest corner of the other sole")
 _COLUMNS = 4  # motions shown side by side; more samples: the worst of the rest
 
 

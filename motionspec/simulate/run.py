@@ -129,6 +129,9 @@ class Run:
     torque_error_joint: str
     torque_over_limit: float  # N m, largest applied |torque| beyond its limit (0: within)
     frames: tuple[FrameError, ...]
+    # Planned lowest corner of each other sole above the floor (m) and its instant s: a
+    # negative height is a sole the plan drives into the floor.
+    clearance: dict[str, tuple[float, float]] = field(default_factory=dict)
     series: dict[str, list] = field(default_factory=dict, repr=False)
 
     @property
@@ -198,6 +201,29 @@ class _Contacts:
 
 
 _ROWS = np.arange(3)
+
+
+def planned_clearance(sim: SimModel, motion, samples: int = 401
+                      ) -> dict[str, tuple[float, float]]:
+    """The lowest planned corner height of every sole but the support's (support sole
+    frame = the floor) and its normalised instant, from the plan's kinematics."""
+    s = np.linspace(0.0, 1.0, samples)
+    q, qd, _ = motion.state(s)
+    out: dict[str, tuple[float, float]] = {}
+    for foot in sim.feet:
+        if foot.frame == sim.support.frame or foot.frame not in motion.dynamics.tree.frames:
+            continue
+        p, _, rot, _ = motion.dynamics.frame(foot.frame).map(samples)(q, qd)
+        # The mapped rotation is 3 x (3 samples): the third row of sample k's R is
+        # rot[2, 3k:3k+3]; a corner's height is p_z + R[2, 0] x + R[2, 1] y.
+        p, row = np.asarray(p), np.asarray(rot)[2].reshape(samples, 3)
+        low = np.full(samples, np.inf)
+        for x in foot.x:
+            for y in foot.y:
+                low = np.minimum(low, p[2] + row[:, 0] * x + row[:, 1] * y)
+        k = int(np.argmin(low))
+        out[foot.frame] = (float(low[k]), float(s[k]))
+    return out
 
 
 def run(sim: SimModel, motion, options: SimOptions,
@@ -361,4 +387,4 @@ def _summarise(sim: SimModel, motion, options: SimOptions,
         torque_error_rms=float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0,
         torque_error_joint=sim.joints[worst],
         torque_over_limit=float(max(0.0, over.max())) if over.size else 0.0,
-        frames=frames, series=series)
+        frames=frames, clearance=planned_clearance(sim, motion), series=series)
