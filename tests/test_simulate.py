@@ -250,3 +250,16 @@ def test_a_result_of_another_robot_is_exit_2(tmp_path: Path) -> None:
     assert run.exit_code == 2, run.stdout + run.stderr
     assert "a result of robot 'hoap3'" in one_line(run.stderr)
     assert not out.exists()
+
+
+def test_the_3d_view_draws_the_floor_at_the_support_sole_plane() -> None:
+    import meshcat
+
+    from motionspec.show.figures import load
+    from motionspec.show.scene import Recorder, build
+
+    recorder = Recorder()
+    build(meshcat.Visualizer(window=recorder), load(STEP, box_motions=0))
+    task = recorder.tree["meshcat"]["task"]
+    assert "floor" in task and "support_sole" in task
+    assert task["floor"].object is not None
