@@ -33,7 +33,8 @@ CONTROLLERS = ("feedforward", "torque", "position")
 # MuJoCo's soft contact keeps a corner in the contact list at zero force for a step or two
 # as it lifts, which is not support.
 CORNER_LOAD = 1e-4
-MAX_STEPS = 4_000_000  # 1000 s at 0.25 ms: a typo in --hold or --dt, not a simulation
+MAX_STEPS = 1_000_000  # 250 s at 0.25 ms (~300 MB of records): a typo, not a simulation
+CHUNK = 4096  # steps of raw contact records kept before they are reduced
 
 
 @dataclass(frozen=True)
@@ -261,7 +262,8 @@ def run(sim: SimModel, motion, options: SimOptions,
     d.qpos[:] = standing_qpos(sim, q_r[0])
     d.qvel[:] = 0.0
     mujoco.mj_forward(m, d)
-    contacts = _Contacts.empty(n, 4 * len(sim.soles) + 4)
+    contacts = _Contacts.empty(CHUNK, 4 * len(sim.soles) + 4)
+    load = CORNER_LOAD * sim.mass * 9.81
     base_z0 = float(d.xpos[sim.root][2])
     tilt_cos = math.cos(math.radians(options.tilt_limit))
     floor_z = (1.0 - options.drop_limit) * base_z0
@@ -270,8 +272,10 @@ def run(sim: SimModel, motion, options: SimOptions,
     eq_sim: dict[int, tuple[float, float, float]] = {}
     frame_site = {f: sim.frames.get(f, sim.soles.get(f, (-1, -1))[0]) for _, f, _ in equalities}
 
-    # Per step: sole position (3) and rotation (9), contacts, applied torque.
+    # Per step: sole position (3) and rotation (9), contacts (reduced per chunk of steps),
+    # applied torque.
     sole = np.full((n, 12), np.nan)
+    meas = np.full((n, 8), np.nan)
     applied = np.full((n, nj), np.nan)
     site, root, dofs, acts = sim.support_site, sim.root, sim.dofs, sim.actuators
     fell_at: float | None = None
@@ -288,7 +292,7 @@ def run(sim: SimModel, motion, options: SimOptions,
         rot = d.site_xmat[site].reshape(3, 3)
         pos = d.site_xpos[site]
         sole[k, :3], sole[k, 3:] = pos, d.site_xmat[site]
-        contacts.record(k, d, sim.floor)
+        contacts.record(k % CHUNK, d, sim.floor)
         applied[k] = ff[r] + (d.qfrc_actuator[dofs] if use_pd else 0.0)
         if k in eq_steps:
             e = eq_steps[k]
@@ -303,14 +307,18 @@ def run(sim: SimModel, motion, options: SimOptions,
             fell_at = t
             fell_why = (f"base dropped {1000 * (base_z0 - d.xpos[root][2]):.0f} mm "
                         f"(of {1000 * base_z0:.0f} mm)")
-        if fell_at is not None and options.stop_on_fall:
+        stop = fell_at is not None and options.stop_on_fall
+        if stop or k % CHUNK == CHUNK - 1 or k == n - 1:
+            k0 = k - k % CHUNK
+            meas[k0:k + 1] = contacts.reduce(sim.support_geom, sole[k0:k + 1], load)
+            contacts.box[:] = -1
+        if stop:
             last = k
             break
         if say is not None and k and k % report_every == 0:
             say(f"simulated {k * dt:.2f} of {n * dt:.2f} s")
-    meas = contacts.reduce(sim.support_geom, sole[:last + 1], CORNER_LOAD * sim.mass * 9.81)
     return _summarise(sim, motion, options, equalities, eq_sim, n_settle, n_motion,
-                      sole[:last + 1], meas, applied[:last + 1],
+                      sole[:last + 1], meas[:last + 1], applied[:last + 1],
                       zmp_r[:, row[:last + 1]], tau_r[:, row[:last + 1]], fell_at, fell_why)
 
 
