@@ -263,3 +263,17 @@ def test_the_3d_view_draws_the_floor_at_the_support_sole_plane() -> None:
     task = recorder.tree["meshcat"]["task"]
     assert "floor" in task and "support_sole" in task
     assert task["floor"].object is not None
+
+
+def test_transfer_of_a_robot_added_by_a_robot_file_alone(tmp_path: Path) -> None:
+    # A robot motionspec has never seen: a URDF and a robot file in a folder of their own.
+    (tmp_path / "walker.urdf").write_bytes((ROOT / "robots" / "hoap3" / "hoap3.urdf")
+                                           .read_bytes())
+    text = HOAP3.read_text()
+    robot = tmp_path / "walker.yaml"
+    robot.write_text("name: walker\nurdf: walker.urdf\n" + text[text.index("feet:"):])
+    motion, sim, mass = _synthetic(robot, "L_SOLE", list(load_robot(robot).groups["legs"]),
+                                   seed=6)
+    check = check_transfer(sim, motion)
+    assert check.ok, check
+    assert check.mass == pytest.approx(mass, rel=1e-12)

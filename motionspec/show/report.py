@@ -78,6 +78,28 @@ _SCRIPT = r"""
 """
 
 
+def _sim_table(sim: dict[str, Any]) -> str:
+    """The simulation report's verdict and maxima (``show --sim``)."""
+    o, t = sim["options"], sim["transfer"]
+
+    def mm(v: Any) -> str:
+        return "-" if v is None else f"{1000 * v:.2f} mm"
+
+    rows = []
+    for r in sim["runs"]:
+        rows.append((r["label"], "yes" if r["fell"] else "no", f"{r['tilt_max']:.2f} deg",
+                     mm(r["slip_max"]), f"{1000 * r['edge_time']:.1f} ms",
+                     f"{mm(r['cop_error_max'])} / {mm(r['cop_error_rms'])}",
+                     f"{r['friction_used']:.3f}"))
+    return (f"<h2>Simulation (MuJoCo {html.escape(str(sim.get('mujoco_version', '')))}, "
+            f"{html.escape(o['controller'])}, Kp {o['kp']:g}, Kd {o['kd']:g}, dt "
+            f"{1000 * o['dt']:g} ms)</h2><p>model transfer: torque relative error "
+            f"{t['torque_relative']:.2g}, ZMP {t['zmp_relative']:.2g}; "
+            f"{'ok' if sim['ok'] else 'fell or rocked onto an edge'}.</p>"
+            + _table(rows, ("motion", "fell", "tilt max", "slip max", "on an edge",
+                            "CoP - ZMP max / rms", "friction used")))
+
+
 def report_html(data: ShowData) -> str:
     """The report as one HTML string (needs ``data.figures``)."""
     doc = data.doc
@@ -109,6 +131,7 @@ axes: the task's target at the contact instant.{html.escape(ghosts)} Drag to tur
 to zoom; "Open Controls" pauses and scrubs the animation.</p>
 <script>{_SCRIPT}</script>
 {_tables(doc)}
+{_sim_table(data.sim) if data.sim is not None else ""}
 <h2>Figures</h2>
 {''.join(imgs)}
 </body></html>
