@@ -59,11 +59,11 @@ class SimOptions:
     stop_on_fall: bool = True  # False: run to the end of the hold anyway (benchmarks)
 
     def __post_init__(self) -> None:
-        def bad(flag: str, value: object, fix: str) -> SpecError:
-            return SpecError("simulate", f"{flag} {value}: {fix}", fix)
+        def bad(flag: str, value: float, fix: str) -> SpecError:
+            return SpecError(flag, f"{value:g} is out of range", fix)
 
         if self.controller not in CONTROLLERS:
-            raise SpecError("simulate", f"--controller {self.controller!r} is not a controller",
+            raise SpecError("--controller", f"{self.controller!r} is not a controller",
                             f"use one of {', '.join(CONTROLLERS)}")
         for flag, value in (("--kp", self.kp), ("--kd", self.kd)):
             if not (math.isfinite(value) and value >= 0):
@@ -76,8 +76,8 @@ class SimOptions:
             if not (math.isfinite(value) and 0 <= value <= 100):
                 raise bad(flag, value, "give a duration between 0 and 100 s")
         if self.controller == "position" and self.kp == 0 and self.kd == 0:
-            raise SpecError("simulate", "--controller position with --kp 0 --kd 0 applies no "
-                            "torque", "give the PD gains")
+            raise SpecError("--controller", "position with --kp 0 --kd 0 applies no torque",
+                            "give the PD gains")
 
     def model_options(self) -> ModelOptions:
         """The physics options; PD actuators only for the controllers that use them."""
