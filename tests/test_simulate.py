@@ -277,3 +277,18 @@ def test_transfer_of_a_robot_added_by_a_robot_file_alone(tmp_path: Path) -> None
     check = check_transfer(sim, motion)
     assert check.ok, check
     assert check.mass == pytest.approx(mass, rel=1e-12)
+
+
+def test_a_model_that_does_not_transfer_is_one_line_exit_1(tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    import motionspec.simulate as simulate_module
+
+    original = simulate_module.check_transfer
+    # Tolerance 0: MuJoCo's 1e-14 round-off now counts as a model that does not transfer.
+    monkeypatch.setattr(simulate_module, "check_transfer",
+                        lambda sim, motion: original(sim, motion, tolerance=0.0))
+    out = tmp_path / "sim.json"
+    run = invoke("simulate", str(STEP), "-o", str(out), "-q")
+    assert run.exit_code == 1, run.stdout + run.stderr
+    assert "does not reproduce the plan" in one_line(run.stderr)
+    assert not out.exists()
