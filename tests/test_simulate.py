@@ -133,9 +133,15 @@ def test_transfer_g1_with_its_meshes_dropped() -> None:
 # --- simulating --------------------------------------------------------------------------------
 
 
-def test_the_step_plan_stands(tmp_path: Path) -> None:
-    out = tmp_path / "sim.json"
-    run = invoke("simulate", str(STEP), "-o", str(out), "-q", *FAST)
+@pytest.fixture(scope="module")
+def step_report(tmp_path_factory: pytest.TempPathFactory):
+    """``motionspec simulate`` of the step plan, once per module: the run and its report."""
+    out = tmp_path_factory.mktemp("sim") / "sim.json"
+    return invoke("simulate", str(STEP), "-o", str(out), "-q", *FAST), out
+
+
+def test_the_step_plan_stands(step_report) -> None:
+    run, out = step_report
     assert run.exit_code == 0, run.stdout + run.stderr
     assert "simulation: ok" in run.stdout
     doc = json.loads(out.read_text())
@@ -181,20 +187,19 @@ def test_a_box_simulates_x_star_and_samples(tmp_path: Path) -> None:
     box.write_text(json.dumps(doc))
     out = tmp_path / "sim.json"
     run = invoke("simulate", str(box), "--samples", "2", "-o", str(out), "-q",
-                 "--dt", "0.5 ms", "--hold", "0", "--settle", "0.05 s")
+                 "--dt", "1 ms", "--hold", "0", "--settle", "0.05 s")
     report = json.loads(out.read_text())
     assert [r["label"] for r in report["runs"]] == ["X*", "sample 1", "sample 2"]
     assert "series" in report["runs"][0] and "series" not in report["runs"][1]
     assert run.exit_code == report["exit_code"]
 
 
-def test_show_draws_the_simulation_and_refuses_another_results_report(tmp_path: Path) -> None:
+def test_show_draws_the_simulation_and_refuses_another_results_report(
+        step_report, tmp_path: Path) -> None:
     from motionspec.errors import SpecError
     from motionspec.show.simulation import fig_simulation, read_sim
 
-    out = tmp_path / "sim.json"
-    assert invoke("simulate", str(STEP), "-o", str(out), "-q", "--dt", "0.5 ms", "--hold",
-                  "0", "--settle", "0.05 s").exit_code == 0
+    _, out = step_report
     fig = fig_simulation(read_sim(out, STEP))
     assert len(fig.axes) == 3
     other = tmp_path / "other.json"
