@@ -150,29 +150,27 @@ def _mm(value: float | None) -> str:
 
 
 def _cells(r: Run) -> list[str]:
-    fell = f"yes, at t = {r.fell_at:.3f} s" if r.fell and r.fell_at is not None else "no"
-    edge = "0" if not r.edge else f"{1000 * r.edge_time:.1f} ms from t = {r.edge_first:.3f} s"
+    fell = f"yes, t {r.fell_at:.3f} s" if r.fell and r.fell_at is not None else "no"
+    edge = "0" if not r.edge else f"{1000 * r.edge_time:.1f} ms, from {r.edge_first:.3f} s"
     errs = [f.error for f in r.frames if f.error is not None]
     return [f"{r.duration:.3f} s", fell, f"{r.tilt_max:.2f} deg", _mm(r.slip_max), edge,
-            f"{1000 * r.corner_time:.1f} ms",
-            _mm(r.cop_margin_min), f"{_mm(r.cop_error_max)} / {_mm(r.cop_error_rms)}",
-            _mm(r.cop_error_hold), f"{r.friction_used:.3f}",
-            f"{1000 * r.other_contact_time:.0f} ms, max {r.other_force_max:.1f} N",
-            f"{r.torque_error_max:.3g} / {r.torque_error_rms:.3g} N m "
-            f"({r.torque_error_joint})", f"{r.torque_over_limit:.3g} N m",
+            f"{1000 * r.corner_time:.1f} ms", _mm(r.cop_margin_min),
+            f"{_mm(r.cop_error_max)} / {_mm(r.cop_error_rms)}", _mm(r.cop_error_hold),
+            f"{r.friction_used:.3f}",
+            f"{1000 * r.other_contact_time:.0f} ms, {r.other_force_max:.1f} N",
+            f"{r.torque_error_max:.3g} / {r.torque_error_rms:.3g} N m", r.torque_error_joint,
+            f"{r.torque_over_limit:.3g} N m",
             _mm(max(errs)) if errs else ("fell before" if r.frames else "-"),
-            ", ".join(f"{f} {_mm(low)} at s {at:.2f}" for f, (low, at) in r.clearance.items())
+            ", ".join(f"{f} {_mm(low)} (s {at:.2f})" for f, (low, at) in r.clearance.items())
             or "-"]
 
 
-_ROWS = ("duration T", "fell", "support sole tilt, max", "support sole slip, max",
-         "on an edge (<= 2 corners loaded)", "a corner unloaded (3 hold it)",
-         "CoP margin to the sole edge, min",
-         "CoP - planned ZMP, max / rms", "CoP - ZMP(T) during the hold, max",
-         "friction used |f_t| / f_n, max", "other sole in contact",
-         "torque applied - planned, max / rms", "torque beyond its limit, max",
-         "frame error at the equalities, max", "planned lowest corner of the other sole")
-_COLUMNS = 4  # motions shown side by side; more samples: the worst of the rest
+_ROWS = ("T", "fell", "sole tilt, max", "sole slip, max", "on an edge (<= 2 corners)",
+         "one corner unloaded", "CoP to the sole edge, min", "CoP - ZMP, max / rms",
+         "CoP - ZMP(T) in the hold", "friction used, max", "other sole on the floor",
+         "torque error, max / rms", "  worst joint", "torque over its limit",
+         "frame error (equalities)", "other sole lowest (plan)")
+_COLUMNS = 3  # motions shown side by side; more samples: the worst of the rest
 
 
 def tables(sim: Simulation) -> list[Table]:
@@ -187,7 +185,7 @@ def tables(sim: Simulation) -> list[Table]:
         worst = min(rest, key=lambda lr: (not lr[1].fell, -lr[1].edge_time,
                                           -(lr[1].cop_error_max or 0.0)))
         shown.append((f"worst of {len(rest)} more ({worst[0]})", worst[1]))
-    runs.add_column("", justify="left")
+    runs.add_column("", justify="left", no_wrap=True)
     for label, _ in shown:
         runs.add_column(label, justify="right")
     cells = [_cells(r) for _, r in shown]
