@@ -808,10 +808,12 @@ def simulate(
         help="robot file (default: the one the result's task names)")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
-    """Play a result in MuJoCo on a floor (settle in q(0), the motion, hold q(T)) and report
-    whether it fell or rocked onto a sole edge, the CoP against the planned ZMP, slip, tilt,
-    frame and torque errors; exit 1 when it fell or rocked (or the model does not reproduce
-    the plan's dynamics)."""
+    """Play a result in MuJoCo on a floor: does the robot stand?
+
+    Settles in q(0), runs the motion under a joint controller, holds q(T); reports whether it
+    fell or rocked onto a sole edge, the CoP against the planned ZMP, slip, tilt, frame and
+    torque errors. Exit 1 when it fell or rocked (or MuJoCo's model does not reproduce the
+    plan's dynamics), 2 on bad input."""
     with _errors():
         from motionspec.simulate.command import parse_options, run_command
 
