@@ -827,6 +827,46 @@ def _replan_atlas(folder: Path, items: list[str], closest: bool,
 
 
 @app.command()
+def simulate(
+    result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan)")],
+    output: Annotated[Path | None, typer.Option(
+        "-o", "--output", help="the simulation report (JSON) to write")] = None,
+    controller: Annotated[str, typer.Option(
+        help="feedforward (planned torque + joint PD), torque (planned torque only) or "
+             "position (PD only)")] = "feedforward",
+    kp: Annotated[str, typer.Option(help="PD stiffness, N m/rad")] = "100",
+    kd: Annotated[str, typer.Option(help="PD damping, N m s/rad")] = "1",
+    friction: Annotated[str, typer.Option(help="friction coefficient of soles and floor")] = "1",
+    hold: Annotated[str, typer.Option(help="how long q(T) is held after the motion")] = "1 s",
+    settle: Annotated[str, typer.Option(help="how long q(0) is held before it")] = "0.2 s",
+    dt: Annotated[str, typer.Option(help="MuJoCo time step")] = "0.25 ms",
+    samples: Annotated[str, typer.Option(
+        help="a box result: also simulate this many motions drawn from the box")] = "0",
+    robot: Annotated[Path | None, typer.Option(
+        help="robot file (default: the one the result's task names)")] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
+) -> None:
+    """Play a result in MuJoCo on a floor: does the robot stand?
+
+    Settles in q(0), runs the motion under a joint controller, holds q(T); reports whether it
+    fell or rocked onto a sole edge, the CoP against the planned ZMP, slip, tilt, frame and
+    torque errors. Exit 1 when it fell or rocked (or MuJoCo's model does not reproduce the
+    plan's dynamics), 2 on bad input."""
+    with _errors():
+        from motionspec.simulate.command import parse_options, run_command
+
+        options, n_samples = parse_options(controller, kp, kd, friction, hold, settle, dt,
+                                           samples)
+        out = _output_path(output) if output is not None else None
+        with _progress(quiet) as say:
+            sim, text = run_command(result, options, robot, n_samples, out, say)
+    for item in text:
+        _out.print(item)
+    if not sim.ok:
+        raise typer.Exit(1)
+
+
+@app.command()
 def show(
     result: Annotated[Path, typer.Argument(help="result JSON (plan, box or replan), or an "
                                                 "atlas folder (its coverage map)")],
@@ -836,6 +876,9 @@ def show(
         "--html", help="one self-contained HTML report to write")] = None,
     reach: Annotated[Path | None, typer.Option(
         "--reach", help="reach JSON (motionspec reach) for the reachable outputs map")] = None,
+    sim: Annotated[Path | None, typer.Option(
+        "--sim", help="simulation report (motionspec simulate -o) of RESULT: CoP against "
+                      "the ZMP and the sole tilt")] = None,
     live: Annotated[bool, typer.Option(
         "--live", help="serve the 3D view on meshcat's local server (loopback) until Ctrl-C")
     ] = False,
@@ -862,7 +905,7 @@ def show(
 
             written = show_atlas(result, output, html)
         elif output is not None or html is not None:
-            written = run_show(result, output, html, reach)
+            written = run_show(result, output, html, reach, sim)
         else:
             written = []  # --live alone
     if not quiet and written:
