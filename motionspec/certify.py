@@ -5,6 +5,13 @@ split at the knots; an interval whose enclosure crosses a limit is bisected, dow
 depth budget. What is left is classified by sampling: a sampled value past the limit is a
 true violation; otherwise the enclosure over-estimates by the measured excess.
 
+Every certificate is also checked against float values it has at hand: the value of each
+row at the ends and the middle of each piece's time interval, at the centre of its box
+(CasADi's own evaluation, independent of the interval engine). One above the bound proven
+for its piece refutes the enclosure, and :class:`~motionspec.errors.CertificateContradicted`
+is raised instead of a certificate (:func:`check_samples`), so ``plan``, ``inflate``,
+``verify`` and every replay of a box refuse it.
+
 Joint position and velocity limits are linear in X through the B-spline convex hull; they
 are proven by evaluating those rows with a rigorous bound on the rounding error.
 """
@@ -18,6 +25,7 @@ import numpy as np
 
 from motionspec.backends.base import Backend
 from motionspec.backends.spans import local_time, partition, span_of
+from motionspec.errors import CertificateContradicted
 
 MAX_CLASSIFIED = 256
 GAMMA = 2.0**-52  # a bit more than the unit roundoff; used in error bounds of dot products
@@ -26,6 +34,13 @@ GAMMA = 2.0**-52  # a bit more than the unit roundoff; used in error bounds of d
 LEAF, TIME_SPLIT, BOX_SPLIT = 0, 1, 2
 MAX_NODES = 4_000_000  # a replayed tree larger than this is refused, not enclosed
 REPLAY_CHUNK = 8192  # pieces enclosed per backend call when a tree is replayed
+#: A float sample refutes a bound only when above it by more than this times (1 + |value|):
+#: the sample's own rounding error (the rows are sums of terms of ~1e2 at most, each off by
+#: an ulp), not a tolerance of the proof, which never uses the samples.
+SAMPLE_ROUNDING = 1e-9
+#: Pieces whose ends and middle :func:`check_samples` evaluates per certificate (or chunk of
+#: a replay): 24 float evaluations, about 2 ms on the kick.
+GUARD_PIECES = 8
 
 
 @dataclass(frozen=True)
@@ -236,10 +251,15 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     next_id = k
     done: list[tuple[np.ndarray, ...]] = []
     count = 0
+    # Float values at each piece's parent's centre (which lies in both halves), with its s:
+    # evaluated anyway to look for violations, and checked against the halves' bounds.
+    parent: tuple[np.ndarray, np.ndarray] | None = None
     while len(ivs):
         enc = backend.enclose(blo, bhi, ivs)
         count += len(ivs)
         ex = _excess(enc.upper, ivs, windows)
+        if parent is not None:
+            _refute(problem, backend, parent[0], parent[1], ex, ivs)
         good = (ex <= 0).all(axis=1)
         out_of_budget = count >= max_pieces or (deadline is not None
                                                 and time.perf_counter() > deadline)
@@ -249,10 +269,15 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
             # can prove it, so it is left as it is (and classified below) instead of being
             # bisected to max_depth, which on a violated motion costs 2**max_depth pieces.
             open_ = np.flatnonzero(~final)
-            final[open_[_violated_at_centre(problem, backend, ivs[open_], blo[open_],
-                                            bhi[open_], ex[open_])]] = True
+            hit, centre = _violated_at_centre(problem, backend, ivs[open_], blo[open_],
+                                              bhi[open_], ex[open_])
+            final[open_[hit]] = True
+            centre_vals = np.empty((len(ivs), ex.shape[1]))
+            centre_vals[open_] = centre
         done.append((ivs[final], blo[final], bhi[final], ex[final], ids[final]))
         bad = ~final
+        if bad.any():
+            pv, ps = centre_vals[bad], 0.5 * (ivs[bad, 0] + ivs[bad, 1])
         ivs, blo, bhi, ids = ivs[bad], blo[bad], bhi[bad], ids[bad]
         tdepth, depth = tdepth[bad], depth[bad] + 1
         if not len(ivs):
@@ -269,6 +294,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         new_hi = [bhi[t_rows], bhi[t_rows]]
         new_td = [tdepth[t_rows] + 1] * 2
         new_d = [depth[t_rows]] * 2
+        new_pv, new_ps = [pv[t_rows]] * 2, [ps[t_rows]] * 2
         n_t = int(t_rows.sum())
         left = next_id + np.arange(n_t)
         new_ids = [left, left + n_t]
@@ -294,9 +320,12 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
             new_hi += [left_hi, bhi[rows]]
             new_td += [tdepth[rows]] * 2
             new_d += [depth[rows]] * 2
+            new_pv += [pv[rows]] * 2
+            new_ps += [ps[rows]] * 2
         ivs, blo, bhi = np.concatenate(new_iv), np.concatenate(new_lo), np.concatenate(new_hi)
         tdepth, depth = np.concatenate(new_td), np.concatenate(new_d)
         ids = np.concatenate(new_ids)
+        parent = (np.concatenate(new_ps), np.concatenate(new_pv))
 
     leaves = np.concatenate([d[0] for d in done])
     leaf_lo = np.concatenate([d[1] for d in done])
@@ -307,6 +336,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         leaf_ids.tolist(), excess.max(axis=1, initial=-np.inf).tolist(), strict=True)))
     order = np.lexsort((leaves[:, 1], leaves[:, 0]))
     leaves, leaf_lo, leaf_hi, excess = leaves[order], leaf_lo[order], leaf_hi[order], excess[order]
+    check_samples(problem, backend, leaves, leaf_lo, leaf_hi, excess)
 
     violations, over = _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples)
     per_comp = excess.max(axis=0) if len(excess) else np.full(len(comps), -np.inf)
@@ -334,13 +364,68 @@ def replay(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     for a in range(0, len(ivs), REPLAY_CHUNK):
         part = slice(a, a + REPLAY_CHUNK)
         enc = backend.enclose(blo[part], bhi[part], ivs[part])
-        excess = np.maximum(excess, _excess(enc.upper, ivs[part], windows).max(axis=0))
+        ex = _excess(enc.upper, ivs[part], windows)
+        check_samples(problem, backend, ivs[part], blo[part], bhi[part], ex)
+        excess = np.maximum(excess, ex.max(axis=0))
     linear = linear_excess(problem, x_lo, x_hi)
     certified = bool((excess <= 0).all() and all(v <= 0 for v in linear.values()))
     order = np.lexsort((ivs[:, 1], ivs[:, 0]))
     return Certificate(certified, backend.name, meta.labels, meta.families, ivs[order],
                        excess, linear, enclosures=len(ivs),
                        seconds=time.perf_counter() - start, tree=tree)
+
+
+def check_samples(problem, backend: Backend, ivs: np.ndarray, blo: np.ndarray,
+                  bhi: np.ndarray, bounds: np.ndarray, pieces: int = GUARD_PIECES) -> None:
+    """Raise :class:`~motionspec.errors.CertificateContradicted` when a row's float value
+    exceeds the upper bound proven for a piece holding its point (by more than its
+    rounding, :data:`SAMPLE_ROUNDING`).
+
+    ``bounds`` are excesses as :func:`_excess` gives them (-inf outside a row's window, inf
+    where unbounded). The points are both ends and the middle of the time interval, at the
+    box's centre, of up to ``pieces`` pieces: for each row, worst first, the piece of its
+    largest bound (where the certificate is tightest, so where a bound too low matters);
+    each point is checked against every piece holding it (a neighbour shares an end). A
+    guard against an enclosure bug, not a part of the proof: a rigorous bound is never below
+    a true value. Float samples cost about what an enclosure does, so they are few.
+    """
+    if not len(ivs) or pieces <= 0:
+        return
+    finite = np.where(np.isfinite(bounds), bounds, -np.inf)
+    worst_rows = np.argsort(-finite.max(axis=0), kind="stable")
+    chosen = list(dict.fromkeys(int(np.argmax(finite[:, r])) for r in worst_rows
+                                if np.isfinite(finite[:, r]).any()))[:pieces]
+    if not chosen:
+        return
+    sel = np.array(chosen)
+    s = np.concatenate([ivs[sel, 0], 0.5 * (ivs[sel, 0] + ivs[sel, 1]), ivs[sel, 1]])
+    xm = 0.5 * (blo[sel] + bhi[sel])
+    x = np.concatenate([xm, xm, xm])
+    vals = np.empty((len(s), bounds.shape[1]))
+    for j, rows, u, xr in _points(problem, np.concatenate([ivs[sel]] * 3), s, x):
+        vals[rows] = np.asarray(backend.bound(j).point(u[None, :], xr.T)).T
+    inside = ((s[:, None] >= ivs[None, :, 0]) & (s[:, None] <= ivs[None, :, 1])
+              & np.all((x[:, None, :] >= blo[None]) & (x[:, None, :] <= bhi[None]), axis=2))
+    for p, k in zip(*np.nonzero(inside), strict=True):
+        _refute(problem, backend, s[p:p + 1], vals[p:p + 1], bounds[k:k + 1], ivs[k:k + 1])
+
+
+def _refute(problem, backend: Backend, s: np.ndarray, vals: np.ndarray, bounds: np.ndarray,
+            ivs: np.ndarray) -> None:
+    """Raise when ``vals[i]`` (float values at instant ``s[i]``, at a point of piece ``i``)
+    exceed ``bounds[i]`` (see :func:`check_samples`)."""
+    with np.errstate(invalid="ignore"):
+        gap = vals - bounds
+        over = np.isfinite(bounds) & (gap > SAMPLE_ROUNDING * (1 + np.abs(vals)))
+    if not over.any():
+        return
+    k, c = np.unravel_index(np.argmax(np.where(over, gap, -np.inf)), over.shape)
+    _, meta = problem.certificate_function
+    raise CertificateContradicted(
+        f"certificate contradicted by a sample at s = {s[k]:.9g}, term {meta.labels[c]!r} "
+        f"({meta.families[c]}): value {vals[k, c]:.6g} above the bound {bounds[k, c]:.6g} "
+        f"the {backend.name} backend proved on [{ivs[k, 0]:.9g}, {ivs[k, 1]:.9g}]; the "
+        "enclosure is unsound, no certificate is given")
 
 
 def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray:
@@ -366,25 +451,33 @@ def _split_columns(problem, backend, ivs, blo, bhi, ex, split_box) -> np.ndarray
     return col
 
 
-def _violated_at_centre(problem, backend, ivs, blo, bhi, ex) -> np.ndarray:
+def _violated_at_centre(problem, backend, ivs, blo, bhi, ex) -> tuple[np.ndarray, np.ndarray]:
     """Per piece: whether the motion at the centre of its box breaks, at the middle of its
-    time interval, a row the piece has not proven (float evaluation)."""
+    time interval, a row the piece has not proven (float evaluation); and those values."""
     hit = np.zeros(len(ivs), dtype=bool)
+    values = np.empty(ex.shape)
     for j, rows, u, xm in _centres(problem, ivs, blo, bhi):
         vals = np.asarray(backend.bound(j).point(u[None, :], xm.T)).T
+        values[rows] = vals
         hit[rows] = ((vals > 0) & (ex[rows] > 0)).any(axis=1)
-    return hit
+    return hit, values
 
 
 def _centres(problem, ivs, blo, bhi):
     """Per knot span holding pieces: (span, the pieces' rows, the local time of their
     intervals' middles, their boxes' centres)."""
+    mid = 0.5 * (ivs[:, 0] + ivs[:, 1])
+    yield from _points(problem, ivs, mid, 0.5 * (blo + bhi))
+
+
+def _points(problem, ivs, s, x):
+    """Per knot span holding the intervals ``ivs``: (span, their rows, the local times of the
+    instants ``s`` (one per interval, inside it), the points ``x`` (rows))."""
     owner = np.array([span_of(problem, a, b) for a, b in ivs], dtype=int)
     for j in np.unique(owner):
         rows = np.flatnonzero(owner == j)
-        mid = 0.5 * (ivs[rows, 0] + ivs[rows, 1])
-        u, _ = local_time(problem, j, mid, mid)
-        yield j, rows, np.clip(u, 0.0, 1.0), 0.5 * (blo[rows] + bhi[rows])
+        u, _ = local_time(problem, j, s[rows], s[rows])
+        yield j, rows, np.clip(u, 0.0, 1.0), x[rows]
 
 
 def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):
@@ -403,6 +496,8 @@ def _classify(problem, backend, leaf_lo, leaf_hi, leaves, excess, samples):
         u, _ = local_time(problem, j, s, s)
         vals = np.asarray(backend.bound(j).point(np.clip(u, 0, 1)[None, :],
                                                  np.tile(x_mid[:, None], len(s)))).T
+        _refute(problem, backend, s, vals, np.tile(excess[k], (len(s), 1)),
+                np.tile(leaves[k], (len(s), 1)))
         point_excess = vals
         for c in np.flatnonzero(excess[k] > 0):
             i = int(np.argmax(point_excess[:, c]))

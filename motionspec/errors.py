@@ -51,6 +51,11 @@ class NotCertifiedError(SpecError):
     an uncertified plan given to inflate, a box file whose certificate does not replay."""
 
 
+class CertificateContradicted(MotionspecError):
+    """A value evaluated at a point of a proven piece lies above the bound proven for that
+    piece: the enclosure is wrong, and no certificate resting on it is given (exit code 1)."""
+
+
 class SolveError(MotionspecError):
     """The optimiser did not find an acceptable solution (exit code 1)."""
 

@@ -104,6 +104,9 @@ class _Bound:
     def d2(self, lo, hi):
         return self._call(self._f.d2, lo, hi)
 
+    def guards(self, lo, hi):
+        return self._call(self._f.guards, lo, hi)
+
     def jac_x(self, lo, hi, moving: tuple[int, ...] | None = None):
         fun = self._f.jac_x if moving is None else self._f.jac_subset(moving)
         return self._call(fun, lo, hi)

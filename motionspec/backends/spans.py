@@ -18,6 +18,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from motionspec.backends import smooth
 from motionspec.interval import IntervalFunction
 from motionspec.sip.problem import Problem
 
@@ -143,6 +144,25 @@ class SpanFunctions:
             return ca.horzcat(*[ca.jacobian(grad[:, i], xs[i:]) for i in range(len(moving))])
 
         return self._subset("hess_sub", moving, upper)
+
+    @cached_property
+    def branches(self) -> smooth.Branches:
+        """The rows holding an operation not in :data:`~motionspec.backends.smooth.SAFE`,
+        and the branch nodes that decide where they may take derivative-based forms."""
+        fun, _ = self.problem.certificate_function
+        rows = np.flatnonzero(smooth.unsafe_rows(fun))
+        return smooth.Branches.of(self._symbols[3], rows)
+
+    @cached_property
+    def guards(self) -> IntervalFunction:
+        """The enclosures of :attr:`branches`' guard expressions (one output, a column).
+
+        Its cache key adds the source of :mod:`~motionspec.backends.smooth`, which derives
+        the guards from the graph.
+        """
+        digest = hashlib.sha256(Path(smooth.__file__).read_bytes()).hexdigest()[:16]
+        guards = self.branches.guards
+        return self._interval(f"guards_{digest}", lambda u, x, v: ca.vertcat(*guards))
 
     @cached_property
     def point(self) -> ca.Function:

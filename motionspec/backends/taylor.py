@@ -24,12 +24,18 @@ Each is a rigorous enclosure; their intersection is returned. Derivatives along 
 forward mode (``jtimes``), tighter than reverse mode here. Every combination step below is
 rounded outward by one ulp, so the bounds stay rigorous in round-to-nearest.
 
-The forms other than the natural extension assume a smooth row: CasADi differentiates
-``fabs`` to ``sign`` (second derivative 0, not the kink's Dirac) and a comparison to 0, so
-on an interval holding a kink or a step the Taylor and monotone forms can cut the true
-range. A row whose graph holds such an operation (a plugin's, say) is enclosed by the
-natural extension alone, sound if looser, unless its term declares its rows continuously
-differentiable (then the forms are valid: the second derivative may jump, not the first).
+The forms other than the natural extension are valid only where the row is smooth and
+CasADi's derivatives are its derivatives. Which operations keep them valid is a list,
+:data:`motionspec.backends.smooth.SAFE`, each entry with its reason (domain edges and poles
+included). A row holding any other operation gets the natural extension alone, except on
+pieces where every kink, step or cut of it (:data:`~motionspec.backends.smooth.BRANCH`:
+``fabs``, ``fmin``/``fmax``, comparisons, ``floor``, ``if_else``, ``atan2``, ...) is decided
+by the enclosures of its operands over the piece (:func:`~motionspec.backends.smooth.decided`;
+one extra tape, built only for such rows): there the row is one analytic function. Any other
+operation (one the interval engine lacks, or one a future CasADi adds) never gets a form. A
+term's ``continuously_differentiable`` declaration changes none of this: it is not a proof
+(the :mod:`~motionspec.backends.smooth` docstring says why it would not suffice even when
+true).
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from motionspec.backends.base import Backend, outward, tile
+from motionspec.backends.smooth import decided, unsafe_rows
 from motionspec.backends.spans import upper_pairs
 
 #: Boxes moving more entries of X than this keep the first-order forms: the Hessian tape
@@ -47,22 +54,10 @@ from motionspec.backends.spans import upper_pairs
 #: 61 do not build within minutes).
 X2_MAX_MOVING = 12
 
-#: Operations whose CasADi derivatives do not bound the function across a kink or a step.
-NON_SMOOTH = frozenset(getattr(ca, f"OP_{name}") for name in (
-    "FABS", "FMIN", "FMAX", "IF_ELSE_ZERO", "LT", "LE", "EQ", "NE", "NOT", "AND", "OR",
-    "SIGN", "FLOOR", "CEIL", "FMOD", "REMAINDER", "COPYSIGN"))
-
-
 def non_smooth_rows(fun: ca.Function) -> np.ndarray:
-    """Which outputs of an SX function (one vector output) depend on a non-smooth op."""
-    z = fun.sx_in(0)
-    g = fun.call([z])[0]
-    rough = np.zeros(g.numel(), dtype=bool)
-    for r in range(g.numel()):
-        row = ca.Function("row", [z], [g[r]])
-        rough[r] = any(row.instruction_id(k) in NON_SMOOTH
-                       for k in range(row.n_instructions()))
-    return rough
+    """Which outputs of an SX function (one vector output) hold an operation not in
+    :data:`~motionspec.backends.smooth.SAFE` (:func:`~motionspec.backends.smooth.unsafe_rows`)."""
+    return unsafe_rows(fun)
 
 
 def _mul_sym(a_lo, a_hi, r):
@@ -104,15 +99,24 @@ class TaylorBackend(Backend):
 
     @cached_property
     def rough(self) -> np.ndarray:
-        """Certificate rows that get the natural extension only (see the module doc): those
-        with a non-smooth operation, unless their term declares them continuously
-        differentiable (``Inequality.continuously_differentiable``)."""
-        fun, meta = self.problem.certificate_function
-        declared: list[bool] = []
-        for term in self.problem.pointwise:
-            declared += [term.continuously_differentiable] * len(term.components)
-        exempt = np.array([declared[c] for c in meta.component], dtype=bool)
-        return non_smooth_rows(fun) & ~exempt
+        """Certificate rows holding an operation not in
+        :data:`~motionspec.backends.smooth.SAFE`: they take the derivative-based forms only on
+        the pieces that decide all their branches (:meth:`forms_valid`), whatever their term
+        declares."""
+        return self.functions.branches.rows_mask(self.n_components)
+
+    def forms_valid(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
+                    x_hi: np.ndarray) -> np.ndarray | None:
+        """Per piece and row: whether the derivative-based forms are valid on the piece
+        (``u`` bounds as columns, boxes as rows); None when they are everywhere."""
+        if not self.rough.any():
+            return None
+        ok = np.tile(~self.rough, (len(x_lo), 1))
+        branches = self.functions.branches
+        if branches.guards:
+            g_lo, g_hi = (a[0] for a in fun.guards([u_lo, x_lo], [u_hi, x_hi]))
+            ok[:, branches.rows] = decided(branches, g_lo, g_hi)
+        return ok
 
     @cached_property
     def x_order(self) -> int:
@@ -128,8 +132,8 @@ class TaylorBackend(Backend):
         """The second-order form in X alone (module doc), per box and row.
 
         ``fun`` is a span's :meth:`~motionspec.backends.base.Backend.bound`; ``at_mid`` the
-        point-X enclosure at the boxes' midpoints if already computed. Rows in
-        :attr:`rough` get the whole line: the form assumes smooth rows.
+        point-X enclosure at the boxes' midpoints if already computed. A row on a piece
+        where the forms are not valid (:meth:`forms_valid`) gets the whole line.
         """
         n = len(u_lo)
         xl, xh = tile(x_lo, n), tile(x_hi, n)
@@ -173,7 +177,10 @@ class TaylorBackend(Backend):
         terms += [(slope[0][:, :, q], slope[1][:, :, q]) for q in range(k)]
         terms += [(rem[0][:, :, p], rem[1][:, :, p]) for p in range(len(pairs))]
         lo, hi = _add(*terms)
-        return np.where(self.rough, -np.inf, lo), np.where(self.rough, np.inf, hi)
+        valid = self.forms_valid(fun, ub[0], ub[1], xl, xh)
+        if valid is None:
+            return lo, hi
+        return np.where(valid, lo, -np.inf), np.where(valid, hi, np.inf)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
         n = len(u_lo)
@@ -229,7 +236,7 @@ class TaylorBackend(Backend):
                 mono_hi = np.maximum(a[1], b[1])
                 lo = np.where(monotone, np.maximum(lo, mono_lo), lo)
                 hi = np.where(monotone, np.minimum(hi, mono_hi), hi)
-        if self.rough.any():
-            lo = np.where(self.rough, nat_lo, lo)
-            hi = np.where(self.rough, nat_hi, hi)
+        valid = self.forms_valid(fun, ub[0], ub[1], xl, xh)
+        if valid is not None:
+            lo, hi = np.where(valid, lo, nat_lo), np.where(valid, hi, nat_hi)
         return lo, hi
