@@ -4,6 +4,13 @@ Regression tests of the paths a reliability review found (issue 15): ``inflate``
 uncertified plan, ``replan`` from a box file widened by hand, ``verify`` of a result whose
 ``limits`` were edited; and the classes around them: a plan file whose motion was changed
 consistently, a box whose recorded pieces were removed or corrupted, a box of delta 0.
+
+And the soundness of the certificate forms (issue 22): every CasADi operation is classified
+for the taylor backend's derivative-based forms; an ``atan2`` row across its branch cut and
+a row that declares itself continuously differentiable but has a kink are not certified
+(both were, with the forms used across the jump or the kink); an enclosure made too tight on
+purpose is refused by the sample guard of the certify core, in ``certify``, ``replay`` and
+``motionspec verify``. The plugin rows live on a one-joint task (fast to compile).
 """
 
 from __future__ import annotations
@@ -12,14 +19,15 @@ import copy
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from motionspec.cli import app
-from motionspec.errors import NotCertifiedError
+from motionspec.constraints.base import Inequality
+from motionspec.errors import CertificateContradicted, NotCertifiedError
 from motionspec.evaluate import margins
 from motionspec.inflate import inflate, inflate_spec
 from motionspec.replan import Replanner
@@ -231,3 +239,199 @@ def test_verify_lists_every_term_of_the_step(tmp_path: Path) -> None:
     listed = run.stdout.split("re-checked terms (")[1]
     for n in names:
         assert n in listed
+
+
+# ------------------------------------------------------- forms across jumps and kinks (22)
+
+
+def test_every_casadi_operation_is_classified() -> None:
+    """Each ``casadi.OP_*`` code is in exactly one table of backends/smooth.py (a code a new
+    CasADi adds fails here until someone argues where it belongs), and every operation the
+    interval engine implements is SAFE or BRANCH, never silently OTHER."""
+    import casadi as ca
+
+    from motionspec.backends import smooth
+    from motionspec.interval.tape import supported_operations
+
+    codes = {getattr(ca, n): n for n in dir(ca)
+             if n.startswith("OP_") and isinstance(getattr(ca, n), int)}
+    tables = (smooth.SAFE, smooth.BRANCH, smooth.OTHER)
+    for code, name in codes.items():
+        holders = [t for t in tables if code in t]
+        assert len(holders) == 1, f"{name} is in {len(holders)} tables of backends/smooth.py"
+        assert holders[0][code].strip(), f"{name} has no reason"
+    assert set().union(*tables) <= set(codes), "a table names a code CasADi does not have"
+    engine = {getattr(ca, n) for n in supported_operations()}
+    assert not engine & set(smooth.OTHER), "an implemented operation is left unclassified"
+
+
+def _one_joint_problem(folder: Path, cls: type, params: str, name: str):
+    """A task planning one joint (the left knee), whose only inequality is ``cls``."""
+    from conftest import ROBOT_FILE
+
+    from motionspec.registry import Registry
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
+    text = f"""name: {name}
+robot: {ROBOT_FILE.as_posix()}
+support: right
+joints: [L_LFE_L_KN_joint]
+basis: {{degree: 5, coefficients: 5, start: [velocity, acceleration],
+        end: [velocity, acceleration]}}
+duration: {{initial: 1.0 s, min: 0.3 s, max: 3.0 s}}
+cost: [{{type: torque_squared}}]
+inequalities:
+  - {{type: {cls.type}, {params}}}
+backend: {{name: taylor, points: 20, intervals: 40}}
+"""
+    path = folder / f"{name}.yaml"
+    path.write_text(text, encoding="utf-8")
+    registry = Registry("motionspec.constraints")
+    registry.register(cls.type, cls)
+    return compile_task(load_task(path, constraint_registry=registry))
+
+
+#: The knee's motion of these tests: q from 0 to 2 rad (X = [T, P]).
+ONE_JOINT_X = np.array([1.0, 0.0, 0.5, 1.0, 1.5, 2.0])
+
+
+class _OneRow(Inequality):
+    """A test plugin: one state-dependent row ``value <= limit`` (subclasses give value)."""
+
+    params_schema: ClassVar[dict] = {
+        "type": "object", "required": ["limit"],
+        "properties": {"limit": {"type": "number"}, "gain": {"type": "number"},
+                       "centre": {"type": "number"}},
+        "additionalProperties": False,
+    }
+
+    def __init__(self, spec, ctx) -> None:
+        super().__init__(spec, ctx)
+        self.components = (self.type,)
+        self.lower = np.array([-np.inf])
+        self.upper = np.array([float(spec.params["limit"])])
+
+
+class WrappedAngle(_OneRow):
+    """``atan2(sin(k q), cos(k q))``: k q wrapped to (-pi, pi], a jump of 2 pi at k q = pi."""
+
+    type: ClassVar[str] = "wrapped_angle"
+    family: ClassVar[str] = "wrapped"
+
+    def state_values(self, state):
+        import casadi as ca
+
+        a = float(self.spec.params["gain"]) * state.q[0]
+        return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+class LyingBumps(_OneRow):
+    """``2|d| - d - 1000 d^2`` (d = q - centre): two bumps beside a V-shaped kink, declared
+    continuously differentiable, which it is not."""
+
+    type: ClassVar[str] = "lying_bumps"
+    family: ClassVar[str] = "bumps"
+    continuously_differentiable: ClassVar[bool] = True
+
+    def state_values(self, state):
+        import casadi as ca
+
+        d = state.q[0] - float(self.spec.params["centre"])
+        return 2 * ca.fabs(d) - d - 1000 * d * d
+
+
+def _dense_max(problem, x, s_lo=0.0, s_hi=1.0, n=200_001) -> float:
+    from conftest import certificate_rows
+
+    return float(certificate_rows(problem, x, np.linspace(s_lo, s_hi, n)).max())
+
+
+def test_an_atan2_row_across_its_branch_cut_is_not_certified(tmp_path: Path) -> None:
+    """k q crosses pi once; the limit pi - 0.0016 is passed only just before the jump (the
+    issue's case: the forms across the cut gave a bound of -0.073 and a certificate)."""
+    from motionspec.backends.taylor import TaylorBackend
+    from motionspec.certify import certify
+
+    problem = _one_joint_problem(tmp_path, WrappedAngle, "gain: 2.0, limit: 3.14", "cut")
+    backend = TaylorBackend(problem)
+    x = ONE_JOINT_X
+    assert _dense_max(problem, x) > 0  # truly unsafe
+    cert = certify(problem, x, x, backend, intervals=40)
+    assert not cert.certified
+    # Every interval holding the cut, centred on either side of it, encloses the samples.
+    s = np.linspace(0, 1, 200_001)
+    from conftest import certificate_rows
+    g = certificate_rows(problem, x, s)[:, 0]
+    cut = float(s[np.argmax(g)])
+    lo, hi = next(span for span in problem.basis.spans if span[0] < cut < span[1])
+    for a, b in [(cut - 1e-3, cut + 4e-3), (cut - 4e-3, cut + 1e-3), (cut - 1e-2, cut + 2e-2)]:
+        a, b = max(a, lo), min(b, hi)
+        upper = backend.enclose(x, x, np.array([[a, b]])).upper[0, 0]
+        assert _dense_max(problem, x, a, b, 20_001) <= upper, (a, b, upper)
+    # Away from the cut (k q stays below pi) the same row is certified, and truly safe.
+    safe = _one_joint_problem(tmp_path, WrappedAngle, "gain: 1.2, limit: 3.0", "nocut")
+    assert certify(safe, x, x, TaylorBackend(safe), intervals=40).certified
+    assert _dense_max(safe, x) <= 0
+
+
+def test_a_row_declared_c1_with_a_kink_is_not_falsely_certified(tmp_path: Path) -> None:
+    """The left bump passes the limit by 1.25e-3, between pieces centred on the shallow arm:
+    trusting the declaration, the forms gave a bound of -1.7e-5 and a certificate."""
+    from motionspec.backends.taylor import TaylorBackend
+    from motionspec.certify import certify
+
+    problem = _one_joint_problem(tmp_path, LyingBumps, "centre: 0.7, limit: 0.001", "bumps")
+    backend = TaylorBackend(problem)
+    x = ONE_JOINT_X
+    assert backend.rough[0]  # the declaration does not exempt it
+    assert _dense_max(problem, x) > 1e-3
+    assert not certify(problem, x, x, backend, intervals=40).certified
+
+
+def _monkeypatched_too_tight(monkeypatch, backend_cls, by: float) -> None:
+    """Every upper bound the backend proves, ``by`` too low (a deliberately broken
+    enclosure)."""
+    from motionspec.backends.base import Enclosure
+
+    original = backend_cls.enclose
+
+    def enclose(self, x_lo, x_hi, intervals):
+        enc = original(self, x_lo, x_hi, intervals)
+        return Enclosure(enc.intervals, enc.lower, enc.upper - by, enc.verified)
+
+    monkeypatch.setattr(backend_cls, "enclose", enclose)
+
+
+@pytest.mark.parametrize("backend", ["taylor", "interval"])
+def test_a_too_tight_enclosure_is_refused_by_the_sample_guard(tmp_path, monkeypatch,
+                                                              backend) -> None:
+    from motionspec.backends.interval import IntervalBackend
+    from motionspec.backends.taylor import TaylorBackend
+    from motionspec.certify import certify, replay
+
+    cls = {"taylor": TaylorBackend, "interval": IntervalBackend}[backend]
+    problem = _one_joint_problem(tmp_path, WrappedAngle, "gain: 1.2, limit: 3.0", "tight")
+    x = ONE_JOINT_X
+    honest = certify(problem, x, x, cls(problem), intervals=40)
+    assert honest.certified and honest.tree is not None
+    _monkeypatched_too_tight(monkeypatch, cls, by=1.0)
+    with pytest.raises(CertificateContradicted, match=r"certificate contradicted by a "
+                       r"sample at s = [0-9.e-]+, term 'wrapped_angle <= 3'"):
+        certify(problem, x, x, cls(problem), intervals=40)
+    box_lo, box_hi = x - 1e-3, x + 1e-3
+    with pytest.raises(CertificateContradicted):
+        certify(problem, box_lo, box_hi, cls(problem), intervals=40,
+                split_box=box_hi - box_lo)
+    with pytest.raises(CertificateContradicted):
+        replay(problem, x, x, cls(problem), honest.tree)
+
+
+def test_verify_refuses_a_certificate_a_sample_contradicts(kick_plan, monkeypatch) -> None:
+    """``motionspec verify`` of the kick with its taylor backend broken: exit 1, one line."""
+    from motionspec.backends.taylor import TaylorBackend
+
+    _monkeypatched_too_tight(monkeypatch, TaylorBackend, by=1e3)
+    run = invoke("verify", str(kick_plan.path), "--samples", "2000")
+    assert run.exit_code == 1, run.stdout
+    _one_line_error(run, "certificate contradicted by a sample at s =")

@@ -183,6 +183,21 @@ class TaylorBackend(Backend):
         return np.where(valid, lo, -np.inf), np.where(valid, hi, np.inf)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
+        forms = iter(self.forms(fun, u_lo, u_hi, x_lo, x_hi).values())
+        lo, hi = next(forms)
+        for f_lo, f_hi in forms:
+            lo, hi = np.maximum(lo, f_lo), np.minimum(hi, f_hi)
+        return lo, hi
+
+    def forms(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
+              x_hi: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Each enclosure of the module doc on its own, per piece and row, by name: the
+        ``natural`` extension first, then the forms that apply (``mean_value``; over a box
+        ``centred_x`` and ``second_order_x``; at a point X ``second_order_t`` and
+        ``monotone``). A derivative-based form is the whole line for a row on a piece where it
+        is not valid (:meth:`forms_valid`), and ``monotone`` where the row is not monotone.
+        :meth:`enclose` returns their intersection.
+        """
         n = len(u_lo)
         order = int(self.options.get("order", 2))
         x_order = self.x_order  # a bad option fails here, before any tape is built
@@ -192,8 +207,9 @@ class TaylorBackend(Backend):
         r = np.nextafter(np.maximum(u_hi - m, m - u_lo), np.inf)[:, None]
         uc, ub = m[:, None], (u_lo[:, None], u_hi[:, None])
         xm = 0.5 * (xl + xh)
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
-        nat_lo, nat_hi = (a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
+        out["natural"] = tuple(a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
         v_m = [a[0] for a in fun.value([uc, xm], [uc, xm])]
         d1 = [a[0] for a in fun.d1([ub[0], xl], [ub[1], xh])]
         terms = [v_m, _mul_sym(d1[0], d1[1], r)]
@@ -209,34 +225,30 @@ class TaylorBackend(Backend):
             prod = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
             x_terms = [(prod[0][:, :, i], prod[1][:, :, i]) for i in range(k)]
             terms += x_terms
+        out["mean_value"] = _add(*terms)
+        if not point_x:
             # Centred in X only: the tight point-X enclosure at X_m plus the X slope term.
             at_mid = self._enclose_span(fun, u_lo, u_hi, xm, xm)
-            sp_lo, sp_hi = _add(at_mid, *x_terms)
-        mv_lo, mv_hi = _add(*terms)
-        lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
-        if not point_x:
-            lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
+            out["centred_x"] = _add(at_mid, *x_terms)
             if x_order >= 2 and k <= X2_MAX_MOVING:
-                x2_lo, x2_hi = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
-                lo, hi = np.maximum(lo, x2_lo), np.minimum(hi, x2_hi)
-
-        if point_x:
+                out["second_order_x"] = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
+        else:
             if order >= 2:
                 d1m = [a[0] for a in fun.d1([uc, xm], [uc, xm])]
                 d2 = [a[0] for a in fun.d2([ub[0], xl], [ub[1], xh])]
                 half_r2 = np.nextafter(np.nextafter(r * r, np.inf) * 0.5, np.inf)
                 quad = _mul(d2[0], d2[1], np.zeros_like(half_r2), half_r2)
-                t2_lo, t2_hi = _add(v_m, _mul_sym(d1m[0], d1m[1], r), quad)
-                lo, hi = np.maximum(lo, t2_lo), np.minimum(hi, t2_hi)
+                out["second_order_t"] = _add(v_m, _mul_sym(d1m[0], d1m[1], r), quad)
             monotone = (d1[0] > 0) | (d1[1] < 0)
             if np.any(monotone):
                 a = [x[0] for x in fun.value([ub[0], xm], [ub[0], xm])]
                 b = [x[0] for x in fun.value([ub[1], xm], [ub[1], xm])]
-                mono_lo = np.minimum(a[0], b[0])
-                mono_hi = np.maximum(a[1], b[1])
-                lo = np.where(monotone, np.maximum(lo, mono_lo), lo)
-                hi = np.where(monotone, np.minimum(hi, mono_hi), hi)
+                out["monotone"] = (np.where(monotone, np.minimum(a[0], b[0]), -np.inf),
+                                   np.where(monotone, np.maximum(a[1], b[1]), np.inf))
         valid = self.forms_valid(fun, ub[0], ub[1], xl, xh)
         if valid is not None:
-            lo, hi = np.where(valid, lo, nat_lo), np.where(valid, hi, nat_hi)
-        return lo, hi
+            for name in out:
+                if name not in ("natural", "second_order_x"):  # that one masks itself
+                    f_lo, f_hi = out[name]
+                    out[name] = np.where(valid, f_lo, -np.inf), np.where(valid, f_hi, np.inf)
+        return out
