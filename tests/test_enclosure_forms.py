@@ -294,3 +294,39 @@ def test_every_form_encloses_random_rows(expr, u0, log_w, centre, log_r, seed) -
             assume(False)  # no verdict: the real row is undefined at a sample
         for name, (f_lo, f_hi) in forms.items():
             _check(name, f_lo[0, 0], f_hi[0, 0], values, where)
+
+
+def test_natural_extensions_of_branch_operations_hold_across_their_jumps() -> None:
+    """atan2 on boxes that touch or cross its cut (y = 0 exactly, -0.0, x <= 0) or hold the
+    origin, and floor, ceil, sign, fabs, fmin, fmax on intervals across their jumps and
+    kinks, by both engines where they implement them: every mpmath value of a dense grid of
+    each box (corners and edges included) lies inside."""
+    y, x = ca.SX.sym("y"), ca.SX.sym("x")
+    cases = {
+        "atan2": (ca.atan2(y, x), lambda a, b: MP.atan2(a, b)),
+        "floor": (ca.floor(y + x), lambda a, b: MP.floor(a + b)),
+        "ceil": (ca.ceil(y - x), lambda a, b: MP.ceil(a - b)),
+        "sign": (ca.sign(y * x), lambda a, b: MP.sign(a * b)),
+        "fabs": (ca.fabs(y - x), lambda a, b: abs(a - b)),
+        "fmin": (ca.fmin(y, x), lambda a, b: min(a, b)),
+        "fmax": (ca.fmax(y, x), lambda a, b: max(a, b)),
+    }
+    boxes = [((0.0, 0.0), (-2.0, -1.0)), ((-0.0, 0.0), (-2.0, -1.0)), ((-1e-300, 0.0),
+             (-1.0, -1.0)), ((0.0, 1e-300), (-1.0, -0.5)), ((-0.5, 0.5), (-1.0, -1.0)),
+             ((-0.5, 0.5), (-0.5, 0.5)), ((0.0, 1.0), (-1.0, 0.0)), ((-1.0, -0.0),
+             (-1.0, 1.0)), ((-3.0, 3.0), (-3.0, -2.0)), ((1.0, 2.0), (-3.0, 3.0)),
+             ((-1.0, 1.0), (1.0, 1.0)), ((2.0, 2.0), (-2.0, -2.0))]
+    grid = np.linspace(0.0, 1.0, 13)
+    for name, (expr, exact) in cases.items():
+        fun = ca.Function(name, [y, x], [expr])
+        # "auto" runs the compiled VM where it implements the operation (and a compiler
+        # exists), else numpy: both engines' rules are checked where both exist.
+        for engine in dict.fromkeys(["numpy", IntervalFunction(fun).engine]):
+            tape = IntervalFunction(fun, engine=engine)
+            for (ylo, yhi), (xlo, xhi) in boxes:
+                (lo,), (hi,) = tape([[ylo], [xlo]], [[yhi], [xhi]])
+                lo, hi = MP.mpf(float(lo[0, 0])), MP.mpf(float(hi[0, 0]))
+                for a in ylo + (yhi - ylo) * grid:
+                    for b in xlo + (xhi - xlo) * grid:
+                        v = exact(MP.mpf(float(a)), MP.mpf(float(b)))
+                        assert lo <= v <= hi, (name, engine, (ylo, yhi, xlo, xhi), a, b)
