@@ -168,11 +168,10 @@ class Inequality(Term):
     unit: ClassVar[str] = ""
     #: True when the term gives ``linear_rows`` (exact for all t) instead of ``state_values``.
     linear: ClassVar[bool] = False
-    #: True only if every certificate row is continuously differentiable in t and X even
-    #: where it is written with comparisons, ``fabs``, ``fmin``/``fmax`` (a clamped
-    #: quadratic, say), and CasADi's derivatives of it are its derivatives: the taylor
-    #: backend then uses its Taylor forms on those rows. Otherwise a row holding such an
-    #: operation is enclosed by the natural extension alone (sound for any row).
+    #: Informative only: whether the term's rows are continuously differentiable. No
+    #: certificate relies on it (a declaration is not a proof; the taylor backend decides
+    #: from each row's graph where its derivative-based forms are valid:
+    #: :mod:`motionspec.backends.smooth`). Kept so that plugins setting it still load.
     continuously_differentiable: ClassVar[bool] = False
 
     components: tuple[str, ...]

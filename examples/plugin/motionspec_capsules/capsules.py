@@ -17,8 +17,8 @@ certificate rows ``(r1 + r2 + min_distance)^2 - c <= 0`` of each pair, one per c
 interior one multiplied out, division-free, by :func:`interior_row`), written
 with the operations motionspec's interval engine encloses (+, -, *, /, comparisons), no
 square root and no branch. Each candidate is continuously differentiable in the robot state
-(for non-parallel axes), which the taylor backend's mean-value and second-order forms
-require of every row (a kink would make them unsound).
+(for non-parallel axes); the taylor backend uses its mean-value and second-order forms on a
+row wherever its comparisons are decided over the piece (motionspec.backends.smooth).
 """
 
 from __future__ import annotations
@@ -234,7 +234,7 @@ class CapsuleDistance(Inequality):
     family: ClassVar[str] = "collision"
     unit: ClassVar[str] = "m"
     # Every row is C1 (edges: a convex parabola's clamped minimum; interior: a C1 penalty),
-    # though written with comparisons: the taylor backend may use its Taylor forms on them.
+    # though written with comparisons (informative: certificates do not rely on it).
     continuously_differentiable: ClassVar[bool] = True
     params_schema: ClassVar[dict[str, Any]] = {
         "type": "object",
