@@ -5,12 +5,14 @@ split at the knots; an interval whose enclosure crosses a limit is bisected, dow
 depth budget. What is left is classified by sampling: a sampled value past the limit is a
 true violation; otherwise the enclosure over-estimates by the measured excess.
 
-Every certificate is also checked against float values it has at hand: the value of each
-row at the ends and the middle of each piece's time interval, at the centre of its box
-(CasADi's own evaluation, independent of the interval engine). One above the bound proven
-for its piece refutes the enclosure, and :class:`~motionspec.errors.CertificateContradicted`
-is raised instead of a certificate (:func:`check_samples`), so ``plan``, ``inflate``,
-``verify`` and every replay of a box refuse it.
+Every certificate is also checked against values it has at hand: the float values at the
+centres of the pieces it split (sampled anyway, for violations: both halves hold that
+point), those of the unproven leaves it classified, the taylor backend's enclosures of the
+value at each piece's centre (computed anyway), and float values at the ends and middle of
+the tightest pieces (:func:`check_samples`; CasADi's own evaluation, independent of the
+interval engine). One above the bound proven for a piece holding its point refutes the
+enclosure, and :class:`~motionspec.errors.CertificateContradicted` is raised instead of a
+certificate, so ``plan``, ``inflate``, ``verify`` and every replay of a box refuse it.
 
 Joint position and velocity limits are linear in X through the B-spline convex hull; they
 are proven by evaluating those rows with a rigorous bound on the rounding error.
@@ -39,8 +41,9 @@ REPLAY_CHUNK = 8192  # pieces enclosed per backend call when a tree is replayed
 #: an ulp), not a tolerance of the proof, which never uses the samples.
 SAMPLE_ROUNDING = 1e-9
 #: Pieces whose ends and middle :func:`check_samples` evaluates per certificate (or chunk of
-#: a replay): 24 float evaluations, about 2 ms on the kick.
-GUARD_PIECES = 8
+#: a replay): 6 float evaluations, about 0.5 ms on the kick (a float evaluation costs
+#: about what an interval one does: more would slow the fastest certificates by > 10 %).
+GUARD_PIECES = 2
 
 
 @dataclass(frozen=True)
@@ -258,6 +261,7 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         enc = backend.enclose(blo, bhi, ivs)
         count += len(ivs)
         ex = _excess(enc.upper, ivs, windows)
+        _refute_centres(problem, backend, enc, ex)
         if parent is not None:
             _refute(problem, backend, parent[0], parent[1], ex, ivs)
         good = (ex <= 0).all(axis=1)
@@ -365,6 +369,7 @@ def replay(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
         part = slice(a, a + REPLAY_CHUNK)
         enc = backend.enclose(blo[part], bhi[part], ivs[part])
         ex = _excess(enc.upper, ivs[part], windows)
+        _refute_centres(problem, backend, enc, ex)
         check_samples(problem, backend, ivs[part], blo[part], bhi[part], ex)
         excess = np.maximum(excess, ex.max(axis=0))
     linear = linear_excess(problem, x_lo, x_hi)
@@ -408,6 +413,14 @@ def check_samples(problem, backend: Backend, ivs: np.ndarray, blo: np.ndarray,
               & np.all((x[:, None, :] >= blo[None]) & (x[:, None, :] <= bhi[None]), axis=2))
     for p, k in zip(*np.nonzero(inside), strict=True):
         _refute(problem, backend, s[p:p + 1], vals[p:p + 1], bounds[k:k + 1], ivs[k:k + 1])
+
+
+def _refute_centres(problem, backend: Backend, enc, bounds: np.ndarray) -> None:
+    """:func:`_refute` with the values at the pieces' centres the backend gave (rigorous
+    lower bounds of a point's value, computed anyway: free), if any."""
+    if enc.centre is not None:
+        mid = 0.5 * (enc.intervals[:, 0] + enc.intervals[:, 1])
+        _refute(problem, backend, mid, enc.centre, bounds, enc.intervals)
 
 
 def _refute(problem, backend: Backend, s: np.ndarray, vals: np.ndarray, bounds: np.ndarray,

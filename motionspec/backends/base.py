@@ -31,6 +31,10 @@ class Enclosure:
     lower: np.ndarray  # (K, n_comp)
     upper: np.ndarray  # (K, n_comp)
     verified: bool
+    #: (K, n_comp) lower bounds of ``g`` at each piece's centre (the middle of its interval,
+    #: its box's centre), where the backend evaluated them anyway (taylor), else None: the
+    #: certify core checks them against ``upper`` (a guard, not part of the proof).
+    centre: np.ndarray | None = None
 
 
 def outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -72,14 +76,24 @@ class Backend:
         x_hi = tile(x_hi, len(intervals))
         lower = np.empty((len(intervals), self.n_components))
         upper = np.empty_like(lower)
+        centre: np.ndarray | None = None
         owner = np.array([span_of(self.problem, a, b) for a, b in intervals], dtype=int)
         for j in np.unique(owner):
             rows = np.flatnonzero(owner == j)
             u_lo, u_hi = local_time(self.problem, j, intervals[rows, 0], intervals[rows, 1])
-            lo, hi = self._enclose_span(self.bound(j, len(rows)), u_lo, u_hi, x_lo[rows],
-                                        x_hi[rows])
+            lo, hi, at_centre = self._enclose_span_and_centre(
+                self.bound(j, len(rows)), u_lo, u_hi, x_lo[rows], x_hi[rows])
             lower[rows], upper[rows] = lo, hi
-        return Enclosure(intervals, lower, upper, self.verified)
+            if at_centre is not None:
+                if centre is None:
+                    centre = np.full_like(lower, -np.inf)
+                centre[rows] = at_centre
+        return Enclosure(intervals, lower, upper, self.verified, centre)
+
+    def _enclose_span_and_centre(self, fun, u_lo, u_hi, x_lo, x_hi):
+        """:meth:`_enclose_span` and, if the backend has them at no cost, lower bounds of the
+        rows at each piece's centre (else None)."""
+        return (*self._enclose_span(fun, u_lo, u_hi, x_lo, x_hi), None)
 
     def _enclose_span(self, fun: SpanFunctions, u_lo: np.ndarray, u_hi: np.ndarray,
                       x_lo: np.ndarray, x_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -183,11 +183,15 @@ class TaylorBackend(Backend):
         return np.where(valid, lo, -np.inf), np.where(valid, hi, np.inf)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
-        forms = iter(self.forms(fun, u_lo, u_hi, x_lo, x_hi).values())
+        return self._enclose_span_and_centre(fun, u_lo, u_hi, x_lo, x_hi)[:2]
+
+    def _enclose_span_and_centre(self, fun, u_lo, u_hi, x_lo, x_hi):
+        out, centre = self._forms(fun, u_lo, u_hi, x_lo, x_hi)
+        forms = iter(out.values())
         lo, hi = next(forms)
         for f_lo, f_hi in forms:
             lo, hi = np.maximum(lo, f_lo), np.minimum(hi, f_hi)
-        return lo, hi
+        return lo, hi, centre
 
     def forms(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
               x_hi: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -198,6 +202,10 @@ class TaylorBackend(Backend):
         is not valid (:meth:`forms_valid`), and ``monotone`` where the row is not monotone.
         :meth:`enclose` returns their intersection.
         """
+        return self._forms(fun, u_lo, u_hi, x_lo, x_hi)[0]
+
+    def _forms(self, fun, u_lo, u_hi, x_lo, x_hi):
+        """:meth:`forms`, and the lower bounds of the values at the pieces' centres."""
         n = len(u_lo)
         order = int(self.options.get("order", 2))
         x_order = self.x_order  # a bad option fails here, before any tape is built
@@ -251,4 +259,4 @@ class TaylorBackend(Backend):
                 if name not in ("natural", "second_order_x"):  # that one masks itself
                     f_lo, f_hi = out[name]
                     out[name] = np.where(valid, f_lo, -np.inf), np.where(valid, f_hi, np.inf)
-        return out
+        return out, v_m[0]
