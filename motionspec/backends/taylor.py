@@ -20,7 +20,8 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
 
-Each is a rigorous enclosure; their intersection is returned. Derivatives along ``u`` are
+Each is a rigorous enclosure; their intersection is returned (:meth:`TaylorBackend.forms`
+gives each on its own, for tests). Derivatives along ``u`` are
 forward mode (``jtimes``), tighter than reverse mode here. Every combination step below is
 rounded outward by one ulp, so the bounds stay rigorous in round-to-nearest.
 
@@ -35,7 +36,8 @@ one extra tape, built only for such rows): there the row is one analytic functio
 operation (one the interval engine lacks, or one a future CasADi adds) never gets a form. A
 term's ``continuously_differentiable`` declaration changes none of this: it is not a proof
 (the :mod:`~motionspec.backends.smooth` docstring says why it would not suffice even when
-true).
+true). The value enclosure at each piece's centre, computed for the forms anyway, goes
+with the bounds (``Enclosure.centre``) for the certify core's sample guard.
 """
 
 from __future__ import annotations
