@@ -20,16 +20,24 @@ For an interval ``[u] = m + [-r, r]`` of one span's local time and a box ``[X]``
 - monotone (``v_u([u])`` excludes 0, point X): ``hull(v(u_lo), v(u_hi))``
 - natural: ``v([u], [X])``
 
-Each is a rigorous enclosure; their intersection is returned. Derivatives along ``u`` are
+Each is a rigorous enclosure; their intersection is returned (:meth:`TaylorBackend.forms`
+gives each on its own, for tests). Derivatives along ``u`` are
 forward mode (``jtimes``), tighter than reverse mode here. Every combination step below is
 rounded outward by one ulp, so the bounds stay rigorous in round-to-nearest.
 
-The forms other than the natural extension assume a smooth row: CasADi differentiates
-``fabs`` to ``sign`` (second derivative 0, not the kink's Dirac) and a comparison to 0, so
-on an interval holding a kink or a step the Taylor and monotone forms can cut the true
-range. A row whose graph holds such an operation (a plugin's, say) is enclosed by the
-natural extension alone, sound if looser, unless its term declares its rows continuously
-differentiable (then the forms are valid: the second derivative may jump, not the first).
+The forms other than the natural extension are valid only where the row is smooth and
+CasADi's derivatives are its derivatives. Which operations keep them valid is a list,
+:data:`motionspec.backends.smooth.SAFE`, each entry with its reason (domain edges and poles
+included). A row holding any other operation gets the natural extension alone, except on
+pieces where every kink, step or cut of it (:data:`~motionspec.backends.smooth.BRANCH`:
+``fabs``, ``fmin``/``fmax``, comparisons, ``floor``, ``if_else``, ``atan2``, ...) is decided
+by the enclosures of its operands over the piece (:func:`~motionspec.backends.smooth.decided`;
+one extra tape, built only for such rows): there the row is one analytic function. Any other
+operation (one the interval engine lacks, or one a future CasADi adds) never gets a form. A
+term's ``continuously_differentiable`` declaration changes none of this: it is not a proof
+(the :mod:`~motionspec.backends.smooth` docstring says why it would not suffice even when
+true). The value enclosure at each piece's centre, computed for the forms anyway, goes
+with the bounds (``Enclosure.centre``) for the certify core's sample guard.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ import casadi as ca
 import numpy as np
 
 from motionspec.backends.base import Backend, outward, tile
+from motionspec.backends.smooth import decided, unsafe_rows
 from motionspec.backends.spans import upper_pairs
 
 #: Boxes moving more entries of X than this keep the first-order forms: the Hessian tape
@@ -47,22 +56,10 @@ from motionspec.backends.spans import upper_pairs
 #: 61 do not build within minutes).
 X2_MAX_MOVING = 12
 
-#: Operations whose CasADi derivatives do not bound the function across a kink or a step.
-NON_SMOOTH = frozenset(getattr(ca, f"OP_{name}") for name in (
-    "FABS", "FMIN", "FMAX", "IF_ELSE_ZERO", "LT", "LE", "EQ", "NE", "NOT", "AND", "OR",
-    "SIGN", "FLOOR", "CEIL", "FMOD", "REMAINDER", "COPYSIGN"))
-
-
 def non_smooth_rows(fun: ca.Function) -> np.ndarray:
-    """Which outputs of an SX function (one vector output) depend on a non-smooth op."""
-    z = fun.sx_in(0)
-    g = fun.call([z])[0]
-    rough = np.zeros(g.numel(), dtype=bool)
-    for r in range(g.numel()):
-        row = ca.Function("row", [z], [g[r]])
-        rough[r] = any(row.instruction_id(k) in NON_SMOOTH
-                       for k in range(row.n_instructions()))
-    return rough
+    """Which outputs of an SX function (one vector output) hold an operation not in
+    :data:`~motionspec.backends.smooth.SAFE` (:func:`~motionspec.backends.smooth.unsafe_rows`)."""
+    return unsafe_rows(fun)
 
 
 def _mul_sym(a_lo, a_hi, r):
@@ -104,15 +101,24 @@ class TaylorBackend(Backend):
 
     @cached_property
     def rough(self) -> np.ndarray:
-        """Certificate rows that get the natural extension only (see the module doc): those
-        with a non-smooth operation, unless their term declares them continuously
-        differentiable (``Inequality.continuously_differentiable``)."""
-        fun, meta = self.problem.certificate_function
-        declared: list[bool] = []
-        for term in self.problem.pointwise:
-            declared += [term.continuously_differentiable] * len(term.components)
-        exempt = np.array([declared[c] for c in meta.component], dtype=bool)
-        return non_smooth_rows(fun) & ~exempt
+        """Certificate rows holding an operation not in
+        :data:`~motionspec.backends.smooth.SAFE`: they take the derivative-based forms only on
+        the pieces that decide all their branches (:meth:`forms_valid`), whatever their term
+        declares."""
+        return self.functions.branches.rows_mask(self.n_components)
+
+    def forms_valid(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
+                    x_hi: np.ndarray) -> np.ndarray | None:
+        """Per piece and row: whether the derivative-based forms are valid on the piece
+        (``u`` bounds as columns, boxes as rows); None when they are everywhere."""
+        if not self.rough.any():
+            return None
+        ok = np.tile(~self.rough, (len(x_lo), 1))
+        branches = self.functions.branches
+        if branches.guards:
+            g_lo, g_hi = (a[0] for a in fun.guards([u_lo, x_lo], [u_hi, x_hi]))
+            ok[:, branches.rows] = decided(branches, g_lo, g_hi)
+        return ok
 
     @cached_property
     def x_order(self) -> int:
@@ -128,8 +134,8 @@ class TaylorBackend(Backend):
         """The second-order form in X alone (module doc), per box and row.
 
         ``fun`` is a span's :meth:`~motionspec.backends.base.Backend.bound`; ``at_mid`` the
-        point-X enclosure at the boxes' midpoints if already computed. Rows in
-        :attr:`rough` get the whole line: the form assumes smooth rows.
+        point-X enclosure at the boxes' midpoints if already computed. A row on a piece
+        where the forms are not valid (:meth:`forms_valid`) gets the whole line.
         """
         n = len(u_lo)
         xl, xh = tile(x_lo, n), tile(x_hi, n)
@@ -173,9 +179,35 @@ class TaylorBackend(Backend):
         terms += [(slope[0][:, :, q], slope[1][:, :, q]) for q in range(k)]
         terms += [(rem[0][:, :, p], rem[1][:, :, p]) for p in range(len(pairs))]
         lo, hi = _add(*terms)
-        return np.where(self.rough, -np.inf, lo), np.where(self.rough, np.inf, hi)
+        valid = self.forms_valid(fun, ub[0], ub[1], xl, xh)
+        if valid is None:
+            return lo, hi
+        return np.where(valid, lo, -np.inf), np.where(valid, hi, np.inf)
 
     def _enclose_span(self, fun, u_lo, u_hi, x_lo, x_hi):
+        return self._enclose_span_and_centre(fun, u_lo, u_hi, x_lo, x_hi)[:2]
+
+    def _enclose_span_and_centre(self, fun, u_lo, u_hi, x_lo, x_hi):
+        out, centre = self._forms(fun, u_lo, u_hi, x_lo, x_hi)
+        forms = iter(out.values())
+        lo, hi = next(forms)
+        for f_lo, f_hi in forms:
+            lo, hi = np.maximum(lo, f_lo), np.minimum(hi, f_hi)
+        return lo, hi, centre
+
+    def forms(self, fun, u_lo: np.ndarray, u_hi: np.ndarray, x_lo: np.ndarray,
+              x_hi: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Each enclosure of the module doc on its own, per piece and row, by name: the
+        ``natural`` extension first, then the forms that apply (``mean_value``; over a box
+        ``centred_x`` and ``second_order_x``; at a point X ``second_order_t`` and
+        ``monotone``). A derivative-based form is the whole line for a row on a piece where it
+        is not valid (:meth:`forms_valid`), and ``monotone`` where the row is not monotone.
+        :meth:`enclose` returns their intersection.
+        """
+        return self._forms(fun, u_lo, u_hi, x_lo, x_hi)[0]
+
+    def _forms(self, fun, u_lo, u_hi, x_lo, x_hi):
+        """:meth:`forms`, and the lower bounds of the values at the pieces' centres."""
         n = len(u_lo)
         order = int(self.options.get("order", 2))
         x_order = self.x_order  # a bad option fails here, before any tape is built
@@ -185,8 +217,9 @@ class TaylorBackend(Backend):
         r = np.nextafter(np.maximum(u_hi - m, m - u_lo), np.inf)[:, None]
         uc, ub = m[:, None], (u_lo[:, None], u_hi[:, None])
         xm = 0.5 * (xl + xh)
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
-        nat_lo, nat_hi = (a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
+        out["natural"] = tuple(a[0] for a in fun.value([ub[0], xl], [ub[1], xh]))
         v_m = [a[0] for a in fun.value([uc, xm], [uc, xm])]
         d1 = [a[0] for a in fun.d1([ub[0], xl], [ub[1], xh])]
         terms = [v_m, _mul_sym(d1[0], d1[1], r)]
@@ -202,34 +235,30 @@ class TaylorBackend(Backend):
             prod = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
             x_terms = [(prod[0][:, :, i], prod[1][:, :, i]) for i in range(k)]
             terms += x_terms
+        out["mean_value"] = _add(*terms)
+        if not point_x:
             # Centred in X only: the tight point-X enclosure at X_m plus the X slope term.
             at_mid = self._enclose_span(fun, u_lo, u_hi, xm, xm)
-            sp_lo, sp_hi = _add(at_mid, *x_terms)
-        mv_lo, mv_hi = _add(*terms)
-        lo, hi = np.maximum(nat_lo, mv_lo), np.minimum(nat_hi, mv_hi)
-        if not point_x:
-            lo, hi = np.maximum(lo, sp_lo), np.minimum(hi, sp_hi)
+            out["centred_x"] = _add(at_mid, *x_terms)
             if x_order >= 2 and k <= X2_MAX_MOVING:
-                x2_lo, x2_hi = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
-                lo, hi = np.maximum(lo, x2_lo), np.minimum(hi, x2_hi)
-
-        if point_x:
+                out["second_order_x"] = self.second_order_x(fun, u_lo, u_hi, xl, xh, at_mid)
+        else:
             if order >= 2:
                 d1m = [a[0] for a in fun.d1([uc, xm], [uc, xm])]
                 d2 = [a[0] for a in fun.d2([ub[0], xl], [ub[1], xh])]
                 half_r2 = np.nextafter(np.nextafter(r * r, np.inf) * 0.5, np.inf)
                 quad = _mul(d2[0], d2[1], np.zeros_like(half_r2), half_r2)
-                t2_lo, t2_hi = _add(v_m, _mul_sym(d1m[0], d1m[1], r), quad)
-                lo, hi = np.maximum(lo, t2_lo), np.minimum(hi, t2_hi)
+                out["second_order_t"] = _add(v_m, _mul_sym(d1m[0], d1m[1], r), quad)
             monotone = (d1[0] > 0) | (d1[1] < 0)
             if np.any(monotone):
                 a = [x[0] for x in fun.value([ub[0], xm], [ub[0], xm])]
                 b = [x[0] for x in fun.value([ub[1], xm], [ub[1], xm])]
-                mono_lo = np.minimum(a[0], b[0])
-                mono_hi = np.maximum(a[1], b[1])
-                lo = np.where(monotone, np.maximum(lo, mono_lo), lo)
-                hi = np.where(monotone, np.minimum(hi, mono_hi), hi)
-        if self.rough.any():
-            lo = np.where(self.rough, nat_lo, lo)
-            hi = np.where(self.rough, nat_hi, hi)
-        return lo, hi
+                out["monotone"] = (np.where(monotone, np.minimum(a[0], b[0]), -np.inf),
+                                   np.where(monotone, np.maximum(a[1], b[1]), np.inf))
+        valid = self.forms_valid(fun, ub[0], ub[1], xl, xh)
+        if valid is not None:
+            for name in out:
+                if name not in ("natural", "second_order_x"):  # that one masks itself
+                    f_lo, f_hi = out[name]
+                    out[name] = np.where(valid, f_lo, -np.inf), np.where(valid, f_hi, np.inf)
+        return out, v_m[0]
