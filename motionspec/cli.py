@@ -347,19 +347,23 @@ def verify(
     task: Annotated[Path | None, typer.Option(
         help="check the motion against another task file's inequalities (same robot, "
              "joints and basis) instead of its own")] = None,
+    accept_versions: Annotated[bool, typer.Option(
+        "--accept-versions", help="accept terms provided by another version of their "
+        "distribution than the result recorded (said, not failed)")] = False,
 ) -> None:
     """Re-derive every inequality from the result's task, recompute the certificate (for a
     box: replay its pieces), check the file's limits, and sample the motion densely.
 
-    Exit code 0 when certified, 1 when not (naming the terms not proven; or when the file's
-    limits are not the task's), 2 on bad input.
+    Exit code 0 when certified, 1 when not (naming the terms not proven, the first contract
+    field the task does not give, a dense sample past a limit, or a term of another
+    distribution version), 2 on bad input.
     """
     from motionspec.verify import verify as run_verify
 
     with _errors(), _progress(False) as say:
         say(f"re-deriving {result}'s inequalities and certifying with the {backend} backend")
         check = run_verify(result, backend, samples, intervals, motions=box_motions,
-                           task=task)
+                           task=task, accept_versions=accept_versions)
     cert, dense = check.certificate, check.dense
     table = Table(title=f"{result}: {cert.backend} certificate over {len(cert.leaves)} "
                   f"intervals, {dense.samples} dense samples", title_justify="left")
@@ -368,17 +372,34 @@ def verify(
         table.add_column(col, justify="left" if col == "family" else "right",
                          overflow="fold")
     bounds = cert.by_family()
-    for family in bounds:
-        comp, t = dense.where.get(family, ("-", float("nan")))
-        table.add_row(family, f"{bounds[family]:+.4g} {CERT_UNITS.get(family, '')}",
-                      f"{dense.worst.get(family, float('nan')):+.4g} {UNITS.get(family, '')}",
-                      f"{comp} ({t:.4f})", str(dense.violations.get(family, 0)))
+    for family in list(bounds) + [f for f in dense.worst if f not in bounds]:
+        bound = (f"{bounds[family]:+.4g} {CERT_UNITS.get(family, '')}" if family in bounds
+                 else "-")
+        if family in dense.worst:
+            comp, t = dense.where[family]
+            worst, where = f"{dense.worst[family]:+.4g} {UNITS.get(family, '')}", \
+                f"{comp} ({t:.4f})"
+        else:  # no term of the family is sampled (none holds a window sample)
+            worst, where = "-", "-"
+        table.add_row(family, bound, worst, where, str(dense.violations.get(family, 0)))
     _out.print(table)
-    _out.print(f"re-checked terms ({check.task}): {', '.join(check.terms)}")
+    _out.print(f"checked against: {check.task}")
+    _out.print(f"re-checked terms ({len(check.terms)}): {', '.join(check.terms)}")
+    if check.contract is not None:
+        _out.print(f"contract differs from the task: {check.contract}")
     if check.unproven:
         _out.print(f"not proven: {', '.join(check.unproven)}")
     for line in check.limits[:5]:
         _out.print(f"limits differ from the task: {line}")
+    bad = dense.first_violation()
+    if bad is not None:
+        family, term, comp, t, excess = bad
+        count = sum(dense.violations.values())
+        _out.print(f"dense samples past a limit: {count}; worst {comp} of {term} at t = "
+                   f"{t:.6g} s, by {excess:.4g} {UNITS.get(family, '')}".rstrip())
+    for line in check.versions:
+        _out.print(f"{'accepted' if accept_versions else 'another version'}: {line}"
+                   + ("" if accept_versions else " (--accept-versions accepts it)"))
     for s_, c, v, _ in cert.violations[:5]:
         _out.print(f"violation: {cert.components[c]} exceeds its limit by {v:.3g} at s = {s_:.5f}")
     _out.print(f"certified: {str(check.certified).lower()}")

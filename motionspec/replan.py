@@ -43,7 +43,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from motionspec.errors import Origin, SpecError, UnreachableError
+from motionspec.boxdoc import BoxParameter, bounds_of_parameters, box_parameters
+from motionspec.errors import NotCertifiedError, Origin, SpecError, UnreachableError
 from motionspec.recheck import Recheck, recheck_box
 from motionspec.sip.ipopt import box_ipopt_solver, sqp_solver
 from motionspec.sip.nlp import trajectory
@@ -98,17 +99,6 @@ class _Buffered:
     def stats(self) -> dict[str, Any]:
         """The solver statistics of the last call (this buffer has its own memory)."""
         return self._buffer.stats()
-
-
-@dataclass(frozen=True)
-class BoxParameter:
-    """One moving entry of X and its certified range (rad, or s for the duration)."""
-
-    label: str
-    x_index: int
-    optimal: float
-    lower: float
-    upper: float
 
 
 @dataclass(frozen=True)
@@ -261,22 +251,29 @@ class Replanner:
 
     @classmethod
     def from_file(cls, path: str | Path, weights: np.ndarray | None = None,
-                  equalities: Sequence[str] | None = None) -> Replanner:
+                  equalities: Sequence[str] | None = None, task: Any = None) -> Replanner:
         """Read a box file, re-load and re-compile its task, replay the box's certificate
         (:func:`motionspec.recheck.recheck_box`, cached), build the NLP once.
 
-        ``equalities`` names the task equalities to keep (default: all of them).
+        ``equalities`` names the task equalities to keep (default: all of them); ``task``
+        (see :meth:`from_document`) the task the box must belong to.
         """
         from motionspec.result import read_json
 
         path = Path(path)
-        return cls.from_document(read_json(path), path, weights, equalities)
+        return cls.from_document(read_json(path), path, weights, equalities, task)
 
     @classmethod
     def from_document(cls, doc: dict[str, Any], path: str | Path,
                       weights: np.ndarray | None = None,
-                      equalities: Sequence[str] | None = None) -> Replanner:
-        """Like :meth:`from_file` from an already read box document (``path``: its file)."""
+                      equalities: Sequence[str] | None = None,
+                      task: Any = None) -> Replanner:
+        """Like :meth:`from_file` from an already read box document (``path``: its file).
+
+        ``task`` (a loaded task, e.g. an atlas's): the box must be one of that task (its
+        recorded task SHA-256 and every contract field), else it is refused; default: the
+        task the box file names."""
+        from motionspec.contract import contract_mismatch
         from motionspec.result import task_of
         from motionspec.sip.problem import compile_task
 
@@ -289,7 +286,13 @@ class Replanner:
         if not doc.get("certified"):
             raise SpecError(Origin(where, None, "certified"), "the box is not certified",
                             "re-run motionspec inflate (a larger time budget)")
-        problem = compile_task(_planned_targets(task_of(doc, path), doc, where))
+        if task is not None and doc["task"]["sha256"] != task.sha256:
+            raise NotCertifiedError(Origin(where, None, "task.sha256"),
+                                    f"a box of another task than {task.file} (sha256 "
+                                    f"{doc['task']['sha256'][:12]}... vs {task.sha256[:12]}...)",
+                                    "re-plan only with the boxes the atlas built for its task")
+        problem = compile_task(_planned_targets(task if task is not None
+                                                else task_of(doc, path), doc, where))
         if "decision" not in doc:
             raise SpecError(Origin(where, None, "decision"), "missing: X* is needed",
                             "regenerate the box file")
@@ -298,37 +301,25 @@ class Replanner:
             raise SpecError(Origin(where, None, "decision.x"),
                             f"has {x_star.size} entries, the task has {problem.n_x}",
                             "re-run motionspec plan and inflate")
-        params = []
-        # The result schema does not describe inflate.parameters: check them here.
-        for k, item in enumerate(doc["inflate"].get("parameters") or []):
-            field_path = f"inflate.parameters[{k}]"
-            try:
-                i = int(item["x_index"])
-                param = BoxParameter(str(item["label"]), i, float(item["optimal"]),
-                                     float(item["lower"]), float(item["upper"]))
-            except (KeyError, TypeError, ValueError) as exc:
-                raise SpecError(Origin(where, None, field_path), f"malformed ({exc!r})",
-                                "regenerate the box file") from None
-            if not 0 <= i < problem.n_x:
-                raise SpecError(Origin(where, None, f"{field_path}.x_index"),
-                                f"{i} is outside X (0 .. {problem.n_x - 1})",
-                                "regenerate the box file")
-            params.append(param)
-        if not params:
-            raise SpecError(Origin(where, None, "inflate.parameters"), "no moving parameter",
-                            "regenerate the box file")
+        # Every field a reader of the box (or of a motion re-planned from it) takes from the
+        # file must be the task's: the certificate below is proven for the task's problem.
+        differs = contract_mismatch(doc, path, problem)
+        if differs is not None:
+            raise NotCertifiedError(Origin(where, None, differs.split(":", 1)[0]),
+                                    f"not the task's contract: {differs.split(':', 1)[1].strip()}",
+                                    "regenerate the box file from its task")
+        dur = problem.task.duration
+        params = box_parameters(doc, x_star, problem.joints, problem.basis, where,
+                                (dur.min, dur.max))
         replanner = cls(problem, x_star, params, weights, source=path, doc=doc,
                         equalities=equalities)
-        replanner._check_contract(doc, where)
         # The file's "certified" is a claim: replay its certificate over these very bounds.
         replanner.recheck = recheck_box(problem, doc, *replanner.box_bounds(), where)
         return replanner
 
     def box_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The box as full X bounds: the moving entries' ranges, X* elsewhere."""
-        x_lo, x_hi = self.x_star.copy(), self.x_star.copy()
-        x_lo[self.index], x_hi[self.index] = self.lower, self.upper
-        return x_lo, x_hi
+        return bounds_of_parameters(self.x_star, self.parameters)
 
     def _check_box(self) -> None:
         where = str(self.source or "box")
@@ -341,27 +332,6 @@ class Replanner:
                                 f"{p.label}: X* = {self.x_star[p.x_index]!r} is not the "
                                 f"optimal {p.optimal!r} inside [{p.lower!r}, {p.upper!r}]",
                                 "regenerate the box file")
-
-    def _check_contract(self, doc: dict[str, Any], where: str) -> None:
-        """``box.parameters`` (the contract other tools read: control points) must say the
-        same bounds as ``inflate.parameters`` (what is re-planned over)."""
-        basis = self.problem.basis
-        by_index = {p.x_index: p for p in self.parameters}
-        for k, item in enumerate(doc["box"]["parameters"]):
-            joint = item["joint"]
-            if joint not in self.problem.joints:
-                raise SpecError(Origin(where, None, f"box.parameters[{k}].joint"),
-                                f"{joint!r} is not a planned joint", "regenerate the box file")
-            c = int(item["index"])
-            if c >= basis.expand.shape[0]:
-                raise SpecError(Origin(where, None, f"box.parameters[{k}].index"),
-                                f"{c} is past the control points", "regenerate the box file")
-            free = int(np.argmax(basis.expand[c]))
-            i = 1 + self.problem.joints.index(joint) * basis.n_free + free
-            p = by_index.get(i)
-            if p is None or p.lower != item["lower"] or p.upper != item["upper"]:
-                raise SpecError(Origin(where, None, f"box.parameters[{k}]"),
-                                "does not match inflate.parameters", "regenerate the box file")
 
     def _build(self) -> None:
         """The SX graph of every equality residual as a function of (u, targets), once."""

@@ -10,7 +10,11 @@ Contract fields (read by other tools; names fixed):
   the model, sole frames included, can be rebuilt from the URDF alone.
 - ``trajectory: {joints, degree, knots, control_points, duration}``: a clamped B-spline on
   normalised time s = t / T; ``control_points[j]`` (rad) after the boundary conditions.
-- ``limits: {position, velocity, torque: {joint: [lo, hi]}, zmp: {x, y, frame, rpy}}``.
+- ``limits: {position, velocity, torque: {joint: [lo, hi]}, zmp: {x, y, frame, rpy},
+  terms: [{term, family, during, bounds, min_normal_force}]}``: the tables merge the terms
+  of a family and hold over the whole motion; ``terms`` (format 2) is each term with its
+  window ``during`` (normalised time), which is how the bounds apply.
+- ``robot.urdf_sha256`` (format 2): SHA-256 of the URDF's bytes.
 
 Files are validated against ``schemas/result.schema.json`` when written and when read, and
 are written atomically (temporary file in the same folder, then rename).
@@ -32,6 +36,7 @@ import jsonschema
 import numpy as np
 
 from motionspec import __version__
+from motionspec.contract import limit_terms, locked_of
 from motionspec.errors import Origin, SpecError
 from motionspec.result_checks import check_document
 from motionspec.spec.loader import rephrase_schema_error
@@ -40,7 +45,10 @@ from motionspec.spec.packaged import PackagedFile, PackagedFileError, sha256_of
 from motionspec.spec.schemas import load_schema
 from motionspec.spec.yaml_io import decode_utf8, format_path, read_regular_file
 
-FORMAT = "motionspec.result/1"
+FORMAT = "motionspec.result/2"
+#: Formats read: 2 adds ``robot.urdf_sha256`` and ``limits.terms`` to 1 (whose files are
+#: still read, their URDF compared by its bytes and their windows taken from the task).
+FORMATS = ("motionspec.result/1", FORMAT)
 
 
 def _finite(obj: Any) -> Any:
@@ -70,7 +78,8 @@ def robot_of(robot, support_frame: str, locked: dict[str, float],
     ``folder`` is the result file's folder, which a relative ``urdf`` is relative to.
     """
     spec = robot.spec
-    out: dict[str, Any] = {"name": spec.name, "urdf": _relative(robot.urdf_path, folder)}
+    out: dict[str, Any] = {"name": spec.name, "urdf": _relative(robot.urdf_path, folder),
+                           "urdf_sha256": sha256_of(robot.urdf_path)}
     if spec.urdf_package is not None:
         # The file lives in site-packages: a path relative to the result would break as soon
         # as either moves, so write it absolute and say which distribution file it is.
@@ -173,10 +182,7 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
     folder = out_path.parent
     basis = problem.basis
     _, p_free = problem.split(result.x)
-    planned = set(problem.joints)
-    posture = problem.robot.neutral_posture()
-    locked = {j: float(posture.get(j, 0.0)) for j in problem.robot.joint_names
-              if j not in planned}
+    locked = locked_of(problem)
     stats = result.stats
     doc = {
         "format": FORMAT,
@@ -191,7 +197,7 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
             "control_points": basis.to_control_points(p_free).tolist(),
             "duration": result.duration,
         },
-        "limits": limits_of(problem),
+        "limits": {**limits_of(problem), "terms": limit_terms(problem)},
         "task": {
             "name": task.name,
             "file": _relative(task.file, folder),

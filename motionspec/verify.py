@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,13 +74,17 @@ def decision_of(motion: Motion, path: str) -> Decision:
     return Decision(joints, basis, x)
 
 
-def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
-    """The problem of the task a result was planned from, rebuilt through the registries.
+def problem_of(doc: dict[str, Any], path: str | Path) -> tuple[Problem, str]:
+    """The problem of the task a result was planned from, rebuilt through the registries,
+    and what it was rebuilt from (for the report: the file or the embedded task, with its
+    SHA-256).
 
     The task file named by ``task.file`` when it exists (its SHA-256 must be the recorded
     one); otherwise the task embedded in ``task.spec``, its robot file resolved from where
     the task file was.
     """
+    import hashlib
+
     from motionspec.result import require_plugins, task_of
     from motionspec.spec import load_task
 
@@ -89,7 +93,8 @@ def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
     if not task_file.is_absolute():
         task_file = path.resolve().parent / task_file
     if task_file.is_file():
-        return compile_task(task_of(doc, path))
+        task = task_of(doc, path)
+        return compile_task(task), f"task file {task_file.resolve()} (sha256 {task.sha256})"
     require_plugins(doc, path)  # before the embedded task fails on an unknown type
     spec = doc["task"]["spec"]
     robot = spec.get("robot") if isinstance(spec, dict) else None
@@ -97,15 +102,20 @@ def problem_of(doc: dict[str, Any], path: str | Path) -> Problem:
         raise _bad(str(path), "task.spec.robot", "the embedded task names no robot file")
     robot_file = Path(robot) if Path(robot).is_absolute() else task_file.parent / robot
     embedded = dict(spec, robot=str(robot_file.resolve()))
+    text = json.dumps(embedded)  # JSON is YAML
+    digest = hashlib.sha256(text.encode()).hexdigest()
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / task_file.name
-        copy.write_text(json.dumps(embedded), encoding="utf-8")  # JSON is YAML
+        copy.write_text(text, encoding="utf-8")
         try:
-            return compile_task(load_task(copy))
+            problem = compile_task(load_task(copy))
         except SpecError as exc:
             raise SpecError(Origin(str(path), None, "task.spec"),
                             f"{task_file} is gone and the embedded task does not load: "
                             f"{exc.problem}", exc.fix or "keep the task file") from None
+    # The temporary copy is gone: name what the terms came from, not where it was.
+    return problem, (f"the task embedded in {path} (task.spec; {task_file} is gone), sha256 "
+                     f"{digest} of its JSON")
 
 
 def limits_disagreement(doc: dict[str, Any], problem: Problem) -> list[str]:
@@ -135,45 +145,74 @@ def limits_disagreement(doc: dict[str, Any], problem: Problem) -> list[str]:
 
 @dataclass
 class DenseReport:
-    """Worst margin per family over ``samples`` evenly spaced instants."""
+    """Worst margin per family over ``samples`` evenly spaced instants; ``where`` the
+    component and the time (s) of each worst, ``terms`` the term it belongs to."""
 
     samples: int
     worst: dict[str, float]
     where: dict[str, tuple[str, float]]
     violations: dict[str, int]
+    terms: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"samples": self.samples, "families": {
             f: {"worst_margin": self.worst[f], "component": self.where[f][0],
-                "t": self.where[f][1], "violations": self.violations[f]} for f in self.worst}}
+                "t": self.where[f][1], "violations": self.violations[f],
+                "term": self.terms.get(f, "")} for f in self.worst}}
 
     def merge(self, other: DenseReport) -> None:
         """Fold in another report of the same instants: worst of both, violations added."""
         for f, m in other.worst.items():
             if f not in self.worst or m < self.worst[f]:
                 self.worst[f], self.where[f] = m, other.where[f]
+                self.terms[f] = other.terms.get(f, "")
             self.violations[f] = self.violations.get(f, 0) + other.violations[f]
 
+    def first_violation(self) -> tuple[str, str, str, float, float] | None:
+        """The family past its limit by the most: ``(family, term, component, t, excess)``."""
+        bad = [f for f, m in self.worst.items() if m < 0 or not np.isfinite(m)]
+        if not bad:
+            return None
+        f = min(bad, key=lambda f: self.worst[f] if np.isfinite(self.worst[f]) else -np.inf)
+        comp, t = self.where[f]
+        return f, self.terms.get(f, ""), comp, t, -self.worst[f]
 
-def dense_check(motion: Motion, samples: int, min_normal_force: float = 1.0,
+
+def _table_terms(limits: dict[str, Any]) -> list[dict[str, Any]]:
+    """A format-1 ``limits`` block as terms over the whole motion (it records no window)."""
+    out = [{"term": family, "family": family, "during": [0.0, 1.0],
+            "bounds": limits[family]} for family in ("position", "velocity", "torque")]
+    z = limits["zmp"]
+    return [*out, {"term": "zmp", "family": "zmp", "during": [0.0, 1.0],
+                   "bounds": {"x": z["x"], "y": z["y"]}, "min_normal_force": 1.0}]
+
+
+def dense_check(motion: Motion, samples: int, terms: list[dict[str, Any]] | None = None,
                 chunk: int = DENSE_CHUNK) -> DenseReport:
-    """Sample position, velocity, torque and ZMP margins from the result's ``limits`` with
-    scipy's B-splines and the URDF's dynamics; ``min_normal_force`` (N) is the support
-    force the ZMP needs."""
-    limits = motion.doc["limits"]
+    """Sample the ``limits`` terms (default: the file's ``limits.terms``, else its tables
+    over the whole motion) with scipy's B-splines and the URDF's dynamics, each only inside
+    its window ``during`` (s0 <= s <= s1, as the certificate holds it); a ZMP term also
+    needs its support force ``fz >= min_normal_force`` there (family ``contact``)."""
+    if terms is None:
+        limits = motion.doc["limits"]
+        terms = limits.get("terms") or _table_terms(limits)
     joints = motion.joints
-    worst: dict[str, float] = {}
-    where: dict[str, tuple[str, float]] = {}
-    count: dict[str, int] = {}
+    total = DenseReport(samples, {}, {}, {}, {})
 
-    def update(family: str, values: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-               names: list[str], t: np.ndarray) -> None:
+    def update(report: DenseReport, family: str, term: str, values: np.ndarray,
+               lo: np.ndarray, hi: np.ndarray, names: list[str], t: np.ndarray,
+               active: np.ndarray) -> None:
         m = np.minimum(hi[:, None] - values, values - lo[:, None])
+        m = np.where(active[None, :], m, np.inf)  # outside its window: free
+        m = np.where(np.isnan(m), -np.inf, m)  # a NaN value is no proof of anything
+        if not active.any():
+            return
         c, i = np.unravel_index(int(np.argmin(m)), m.shape)
-        if family not in worst or m[c, i] < worst[family]:
-            worst[family] = float(m[c, i])
-            where[family] = (names[c], float(t[i]))
-        count[family] = count.get(family, 0) + int(np.sum(m < 0))
+        if family not in report.worst or m[c, i] < report.worst[family]:
+            report.worst[family] = float(m[c, i])
+            report.where[family] = (names[c], float(t[i]))
+            report.terms[family] = term
+        report.violations[family] = report.violations.get(family, 0) + int(np.sum(m < 0))
 
     s_all = np.linspace(0.0, 1.0, samples)
     for start in range(0, samples, chunk):
@@ -181,19 +220,40 @@ def dense_check(motion: Motion, samples: int, min_normal_force: float = 1.0,
         t = s * motion.duration
         q, qd, _ = motion.state(s)
         tau, wrench, zmp = motion.dynamics_at(s)
-        update("contact", wrench[2:3], np.array([min_normal_force]), np.array([np.inf]),
-               ["fz"], t)
-        for family, values, prefix in (("position", q, "q"), ("velocity", qd, "qd"),
-                                       ("torque", tau, "tau")):
-            idx = [k for k, j in enumerate(joints) if j in limits[family]]
-            if idx:
-                lo = np.array([limits[family][joints[k]][0] for k in idx])
-                hi = np.array([limits[family][joints[k]][1] for k in idx])
-                update(family, values[idx], lo, hi, [f"{prefix}[{joints[k]}]" for k in idx], t)
-        z = limits["zmp"]
-        update("zmp", zmp, np.array([z["x"][0], z["y"][0]]), np.array([z["x"][1], z["y"][1]]),
-               ["zmp.x", "zmp.y"], t)
-    return DenseReport(samples, worst, where, count)
+        part = DenseReport(len(s), {}, {}, {}, {})
+        for entry in terms:
+            family, name = entry["family"], entry["term"]
+            s0, s1 = entry["during"]
+            active = (s >= s0) & (s <= s1)
+            bounds = entry["bounds"]
+            if family == "zmp":
+                keys = [k for k in ("x", "y") if k in bounds]
+                values = zmp[[("x", "y").index(k) for k in keys]]
+                names = [f"zmp.{k}" for k in keys]
+                force = float(entry.get("min_normal_force", 1.0))
+                update(part, "contact", name, wrench[2:3], np.array([force]),
+                       np.array([np.inf]), ["fz"], t, active)
+            else:
+                table = {"position": (q, "q"), "velocity": (qd, "qd"), "torque": (tau, "tau")}
+                state, prefix = table[family]
+                keys = [j for j in joints if j in bounds]
+                values = state[[joints.index(j) for j in keys]]
+                names = [f"{prefix}[{j}]" for j in keys]
+            if keys:
+                update(part, family, name, values, np.array([bounds[k][0] for k in keys]),
+                       np.array([bounds[k][1] for k in keys]), names, t, active)
+        total.merge(part)
+    return total
+
+
+def _term_of(problem: Problem, family: str, component: str) -> str:
+    """The name of the first term of ``family`` with the component ``component``."""
+    from motionspec.evaluate import bounds_of
+
+    for name, term in zip(_term_names(problem), problem.inequalities, strict=True):
+        if term.family == family and component in bounds_of(problem, term)[0]:
+            return name
+    return family
 
 
 def problem_margins(problem: Problem, x: np.ndarray, samples: int,
@@ -205,29 +265,22 @@ def problem_margins(problem: Problem, x: np.ndarray, samples: int,
         m: Margins = margins(problem, x, s_all[start:start + chunk])
         total.merge(DenseReport(m.samples, dict(m.worst),
                                 {f: (c, s * float(x[0])) for f, (c, s) in m.where.items()},
-                                dict(m.violations)))
+                                dict(m.violations),
+                                {f: _term_of(problem, f, c) for f, (c, _) in m.where.items()}))
     return total
 
 
-def box_bounds(doc: dict, decision: Decision, path: str) -> tuple[np.ndarray, np.ndarray]:
-    """X bounds of a result's ``box`` (control points -> free coefficients, ties checked)."""
+def box_bounds(doc: dict, decision: Decision, path: str,
+               duration: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """X bounds of a result's box, read exactly as ``replan`` reads them
+    (:func:`motionspec.boxdoc.box_parameters`: ``inflate.parameters``, the duration
+    included, and ``box.parameters`` saying the same)."""
+    from motionspec.boxdoc import bounds_of_parameters, box_parameters
+
     if not isinstance(doc.get("box"), dict):
         raise _bad(path, "box", "missing: a box result states its bounds there")
-    x_lo, x_hi = decision.x.copy(), decision.x.copy()
-    basis, joints = decision.basis, decision.joints
-    for k, item in enumerate(doc["box"]["parameters"]):
-        where = f"box.parameters[{k}]"
-        if item["joint"] not in joints or not 0 <= item["index"] < basis.n_ctrl:
-            raise _bad(path, where, "names no control point of trajectory")
-        free = int(np.argmax(basis.expand[item["index"]]))
-        i = 1 + joints.index(item["joint"]) * basis.n_free + free
-        lo, hi = float(item["lower"]), float(item["upper"])
-        if not lo <= decision.x[i] <= hi:
-            raise _bad(path, where, "the box does not contain the motion it was built around")
-        if x_lo[i] != decision.x[i] and (x_lo[i], x_hi[i]) != (lo, hi):
-            raise _bad(path, where, "tied control points disagree on their bounds")
-        x_lo[i], x_hi[i] = lo, hi
-    return x_lo, x_hi
+    params = box_parameters(doc, decision.x, decision.joints, decision.basis, path, duration)
+    return bounds_of_parameters(decision.x, params)
 
 
 def box_motions(x_star: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray, motions: int,
@@ -255,10 +308,18 @@ class Verification:
     limits: list[str]  # disagreements of the file's limits with the task's (empty: none)
     unproven: tuple[str, ...] = ()  # the terms the certificate does not prove
     task: str = ""  # where the terms came from
+    contract: str | None = None  # the first contract field the task does not give
+    versions: tuple[str, ...] = ()  # terms whose installed distribution is another version
+    accept_versions: bool = False  # versions were accepted explicitly
 
     @property
     def certified(self) -> bool:
-        return self.certificate.certified and not self.limits
+        """Proven, its contract the task's, no dense sample past a limit, and the terms'
+        distributions the recorded ones (unless accepted): any one of these failing is a
+        certificate that does not hold for what the file says."""
+        return (self.certificate.certified and not self.limits and self.contract is None
+                and self.dense.first_violation() is None
+                and (not self.versions or self.accept_versions))
 
 
 def _term_names(problem: Problem) -> tuple[str, ...]:
@@ -286,51 +347,60 @@ def unproven_terms(problem: Problem, cert: Certificate, x_lo: np.ndarray,
     return tuple(names[id(t)] for t in problem.inequalities if id(t) in bad)
 
 
-def _other_task(task_path: str | Path, motion: Motion, decision: Decision,
-                path: str) -> Problem:
-    """The problem of another task file, which must plan the same robot, joints and basis."""
-    from motionspec.result import urdf_of
+def _other_task(task_path: str | Path, motion: Motion, path: str) -> Problem:
+    """The problem of another task file, which must plan the same robot (URDF, locked
+    joints, frames, support), joints and basis; its limits are the ones checked."""
+    from motionspec.contract import contract_mismatch
     from motionspec.spec import load_task
-    from motionspec.spec.packaged import sha256_of
 
     problem = compile_task(load_task(task_path))
-    where = Origin(str(task_path), None, "")
-    robot = motion.doc["robot"]
-    urdf_here = Path(problem.task.robot.urdf).resolve()
-    if sha256_of(urdf_here) != sha256_of(urdf_of(motion.doc, path)):
-        raise SpecError(where, f"another robot than {path}'s (its URDF differs)",
-                        "give a task of the robot the result was planned for")
-    if problem.ctx.support_foot.frame != robot["support_frame"]:
-        raise SpecError(where, f"support: sole {problem.ctx.support_foot.frame!r}, the result "
-                        f"stands on {robot['support_frame']!r}", "give a task on the same foot")
-    if tuple(problem.joints) != decision.joints:
-        raise SpecError(where, "joints: plans other joints than the result",
-                        f"plan {', '.join(decision.joints)}")
-    b, d = problem.basis, decision.basis
-    if (b.degree, b.n_free, b.start_zero, b.end_zero) != (d.degree, d.n_free, d.start_zero,
-                                                          d.end_zero):
-        raise SpecError(where, "basis: another B-spline basis than the result's",
-                        "use the result's basis (degree, coefficients, start, end)")
+    differs = contract_mismatch(motion.doc, path, problem, limits=False)
+    if differs is not None:
+        field_path, _, problem_text = differs.partition(":")
+        raise SpecError(Origin(str(task_path), None, field_path),
+                        f"not the robot, joints or basis of {path}:{problem_text}",
+                        "give a task of the robot, joints and basis the result was planned "
+                        "for")
     return problem
 
 
-def _min_normal_force(problem: Problem) -> float:
-    forces = [float(t.spec.params.get("min_normal_force", 1.0)) for t in problem.inequalities
-              if t.family == "zmp"]
-    return max(forces, default=1.0)
+def version_changes(doc: dict[str, Any], problem: Problem) -> tuple[str, ...]:
+    """Each term type whose providing distribution here is not the name and version the
+    result recorded (``task.terms``): the term's code, hence the certificate's rows, may
+    differ. Results without the record give none."""
+    from motionspec.result import term_sources
+
+    here = {(t["section"], t["type"]): t for t in term_sources(problem.task)}
+    out = []
+    for k, rec in enumerate(doc["task"].get("terms", [])):
+        now = here.get((rec["section"], rec["type"]))
+        if now is None:
+            continue  # a term of the file the task lacks: the contract check names it
+        if (now["distribution"], now["version"]) != (rec["distribution"], rec["version"]):
+            out.append(f"task.terms[{k}]: {rec['section']} type {rec['type']!r} is provided "
+                       f"by {now['distribution']} {now['version']} here, the result was "
+                       f"planned with {rec['distribution']} {rec['version']}")
+    return tuple(out)
 
 
 def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
            intervals: int = 100, motions: int = 200, box_samples: int = 2_000,
-           task: str | Path | None = None) -> Verification:
-    """Re-derive every inequality, recompute the certificate, sample the motion densely.
+           task: str | Path | None = None, accept_versions: bool = False) -> Verification:
+    """Re-derive every inequality, compare the contract, recompute the certificate, sample
+    the motion densely.
 
+    The file's contract fields (robot, trajectory's joints and basis, limits with their
+    windows) must be what its task gives (:func:`motionspec.contract.contract_mismatch`).
     For a result with a ``box``, the certificate covers every motion of the box (its
-    recorded pieces replayed, or a fresh search), and the sampling covers ``motions``
-    random motions of it and its corners. With ``task`` (another task file of the same
-    robot, joints and basis) the motion is checked against that task's inequalities
-    instead of its own (the file's ``limits`` are then not compared).
+    bounds read as ``replan`` reads them; its recorded pieces replayed, or a fresh search),
+    and the sampling covers ``motions`` random motions of it and its corners. With ``task``
+    (another task file of the same robot, joints and basis) the motion is checked against
+    that task's inequalities instead of its own (the file's ``limits`` are then not
+    compared). A term whose distribution is installed in another version than recorded
+    fails unless ``accept_versions``.
     """
+    from motionspec.contract import contract_mismatch, limit_terms
+
     path = Path(path)
     motion = Motion.from_file(path)
     decision = decision_of(motion, str(path))
@@ -342,22 +412,30 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
     if not cls.verified:
         raise SpecError("--backend", f"{backend!r} samples, it cannot certify",
                         "use interval or taylor")
+    contract: str | None = None
     if task is not None:
-        problem = _other_task(task, motion, decision, str(path))
+        problem = _other_task(task, motion, str(path))
+        source = f"task file {Path(task).resolve()} (sha256 {problem.task.sha256}, --task)"
         disagree: list[str] = []
     else:
-        problem = problem_of(motion.doc, path)
+        problem, source = problem_of(motion.doc, path)
         if tuple(problem.joints) != decision.joints or problem.n_x != len(decision.x) or \
                 problem.basis.n_free != decision.basis.n_free:
             raise _bad(str(path), "trajectory.joints", "the task plans other joints or "
                        "another basis than the result holds")
         disagree = limits_disagreement(motion.doc, problem)
+        contract = contract_mismatch(motion.doc, path, problem)
+    versions = version_changes(motion.doc, problem)
     terms = _term_names(problem)
-    source = str(problem.task.file)
-    fz = _min_normal_force(problem)
+    # The task's limits terms, windows included, as the certificate holds them (the file's
+    # own, when they differ, are reported by the contract check above).
+    bounds = limit_terms(problem)
     engine = cls(problem, problem.task.backend.options)
+    done = dict(terms=terms, limits=disagree, task=source, contract=contract,
+                versions=versions, accept_versions=accept_versions)
     if motion.doc["kind"] == "box":
-        x_lo, x_hi = box_bounds(motion.doc, decision, str(path))
+        dur = problem.task.duration
+        x_lo, x_hi = box_bounds(motion.doc, decision, str(path), (dur.min, dur.max))
         tree = (motion.doc.get("inflate") or {}).get("certificate", {}).get("tree")
         if isinstance(tree, dict):
             try:
@@ -369,20 +447,19 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
             cert = certify(problem, x_lo, x_hi, engine, intervals=intervals, max_depth=40,
                            split_box=split, max_pieces=50_000)
         xs = box_motions(decision.x, x_lo, x_hi, motions)
-        report = DenseReport(box_samples * len(xs), {}, {}, {})
+        report = DenseReport(box_samples * len(xs), {}, {}, {}, {})
         basis, n = decision.basis, len(decision.joints)
         for x in xs:
             ctrl = basis.to_control_points(x[1:].reshape(n, basis.n_free))
             report.merge(dense_check(motion.with_trajectory(float(x[0]), ctrl), box_samples,
-                                     fz))
+                                     bounds))
             report.merge(problem_margins(problem, x, box_samples))
-        return Verification(cert, report, terms, disagree,
-                            unproven_terms(problem, cert, x_lo, x_hi), source)
+        return Verification(cert, report, unproven=unproven_terms(problem, cert, x_lo, x_hi),
+                            **done)
     cert = certify(problem, decision.x, decision.x, engine, intervals=intervals)
-    # The file's limits are sampled only when they are the task's (with --task they are not
-    # the terms being checked); the task's own terms always are.
-    report = dense_check(motion, samples, fz) if task is None else DenseReport(samples, {},
-                                                                               {}, {})
+    # The motion's own dynamics (rebuilt from the URDF) against the task's limits terms,
+    # and every inequality of the task through motionspec's kernels.
+    report = dense_check(motion, samples, bounds)
     report.merge(problem_margins(problem, decision.x, samples))
-    return Verification(cert, report, terms, disagree,
-                        unproven_terms(problem, cert, decision.x, decision.x), source)
+    return Verification(cert, report, unproven=unproven_terms(problem, cert, decision.x,
+                                                              decision.x), **done)

@@ -42,7 +42,7 @@ def _listing(folder: Path) -> list[str]:
 def test_validates_against_the_schema(kick_plan, schema) -> None:
     jsonschema.Draft202012Validator.check_schema(schema)
     jsonschema.Draft202012Validator(schema).validate(kick_plan.doc)
-    assert kick_plan.doc["format"] == "motionspec.result/1"
+    assert kick_plan.doc["format"] == "motionspec.result/2"
     assert kick_plan.doc["kind"] == "plan"
 
 
@@ -51,8 +51,13 @@ def test_contract_fields(kick_plan) -> None:
     robot, traj, limits = doc["robot"], doc["trajectory"], doc["limits"]
     assert {"urdf", "support_frame", "locked"} <= set(robot)
     assert set(traj) == {"joints", "degree", "knots", "control_points", "duration"}
-    assert set(limits) == {"position", "velocity", "torque", "zmp"}
+    assert set(limits) == {"position", "velocity", "torque", "zmp", "terms"}
     assert {"x", "y", "frame", "rpy"} <= set(limits["zmp"])
+    # Format 2: each limits term with its window, and the URDF's SHA-256.
+    assert [t["family"] for t in limits["terms"]] == ["position", "velocity", "torque", "zmp"]
+    assert all(t["during"] == [0.0, 1.0] for t in limits["terms"])
+    assert limits["terms"][2]["bounds"] == limits["torque"]
+    assert len(robot["urdf_sha256"]) == 64
     joints = traj["joints"]
     assert len(joints) == 12 and len(set(joints)) == 12  # joints: [legs]
     for family in ("position", "velocity", "torque"):
