@@ -242,7 +242,7 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
                         replan_samples=REACH_SAMPLES, splits=REACH_SPLITS)
         text = json.dumps(reached.as_dict(paths["box"].name), allow_nan=False) + "\n"
         atomic_write_text(paths["reach"], text, "reach file")
-    reach_doc = json.loads(paths["reach"].read_text())
+    reach_doc = read_reach(paths["reach"], len(names))
     blocks = [np.asarray(job[k], dtype=float).reshape(-1, len(names))
               for k in ("grid", "centres", "probes")]
     covered = np.asarray(cover(replanner, ranges, np.vstack(blocks), reach_doc), dtype=int)
@@ -256,6 +256,48 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
                              "delta": float(replanner.doc["inflate"]["delta"]),
                              "outer_hull": hull,
                              "seconds": round(time.perf_counter() - start, 3)}
+
+
+REACH_FIX = "delete it and re-run the same motionspec atlas command (it resumes and rebuilds it)"
+
+
+def read_reach(path: Path, outputs: int) -> dict[str, Any]:
+    """A box's reach file, parsed strictly and with the arrays the atlas reads shaped as it
+    reads them (``outputs`` columns of outputs per sub-box and per sample); a truncated or
+    edited file is one :class:`SpecError` naming it and the field."""
+    from motionspec.result import load_json_file
+
+    doc = load_json_file(path, "reach file", REACH_FIX)
+
+    def table(where: str, value: Any, columns: int | None) -> np.ndarray:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            arr = np.zeros((0, 0, 0))  # ragged or not numbers: refused below
+        if arr.size == 0 and arr.ndim == 1:
+            arr = arr.reshape(0, columns or 0)
+        if arr.ndim != 2 or (columns is not None and arr.shape[1] != columns) or \
+                not np.all(np.isfinite(arr)):
+            raise SpecError(Origin(str(path), None, where), "is not a table of finite numbers"
+                            + (f" with {columns} columns" if columns is not None else ""),
+                            REACH_FIX)
+        return arr
+
+    sub = doc.get("sub_boxes") if isinstance(doc, dict) else None
+    rep = doc.get("replannable") if isinstance(doc, dict) else None
+    if not isinstance(sub, dict) or not isinstance(rep, dict):
+        raise SpecError(Origin(str(path), None, "sub_boxes" if not isinstance(sub, dict)
+                               else "replannable"), "missing", REACH_FIX)
+    lo = table("sub_boxes.outputs_lower", sub.get("outputs_lower"), outputs)
+    hi = table("sub_boxes.outputs_upper", sub.get("outputs_upper"), outputs)
+    p_lo = table("sub_boxes.parameters_lower", sub.get("parameters_lower"), None)
+    p_hi = table("sub_boxes.parameters_upper", sub.get("parameters_upper"), p_lo.shape[1])
+    if not len(lo) == len(hi) == len(p_lo) == len(p_hi) or np.any(lo > hi):
+        raise SpecError(Origin(str(path), None, "sub_boxes"), "its tables do not describe "
+                        "the same sub-boxes (row counts, or a lower above its upper)",
+                        REACH_FIX)
+    table("replannable.samples", rep.get("samples"), outputs)
+    return doc
 
 
 def _failed(path: Path, reason: str) -> dict[str, Any]:
@@ -1002,7 +1044,7 @@ class Atlas:
 
     def _reach_doc(self, box: dict[str, Any]) -> dict[str, Any] | None:
         path = self.folder / box["reach_file"]
-        return json.loads(path.read_text()) if path.is_file() else None
+        return read_reach(path, len(self.names)) if path.is_file() else None
 
     def _reach_samples(self, box: dict[str, Any]) -> np.ndarray:
         reach_doc = self._reach_doc(box)
@@ -1043,8 +1085,18 @@ class Atlas:
 
         with self._lock:  # one build at a time: building CasADi graphs is not thread-safe
             if k not in self._replanners:
-                self._replanners[k] = Replanner.from_file(
-                    self.folder / self.boxes[k]["box_file"], equalities=self.equalities)
+                # Tied to the atlas's task: a box of another task (other limits, another
+                # robot) is refused, however well its own certificate replays.
+                replanner = Replanner.from_file(self.folder / self.boxes[k]["box_file"],
+                                                equalities=self.equalities, task=self.task)
+                subs = self._subs[k]
+                if subs is not None and subs.starts.shape[1] != len(replanner.index):
+                    raise SpecError(Origin(str(self.folder / self.boxes[k]["reach_file"]),
+                                           None, "sub_boxes.parameters_lower"),
+                                    f"has {subs.starts.shape[1]} parameters per sub-box, its "
+                                    f"box {self.boxes[k]['box_file']} moves "
+                                    f"{len(replanner.index)}", REACH_FIX)
+                self._replanners[k] = replanner
             return self._replanners[k]
 
     def full_targets(self, targets: Mapping[str, float]) -> dict[str, float]:

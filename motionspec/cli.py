@@ -50,14 +50,55 @@ def _warn_line(message: Warning | str, category: type[Warning], filename: str, l
     _err.print(f"[yellow]warning:[/] {escape(' '.join(str(message).split()))}", soft_wrap=True)
 
 
+class _WithoutCasadi:
+    """``sys.stderr`` less CasADi's own lines (``CasADi - <date> WARNING(...)``): CasADi
+    writes its warnings (a NaN or inf met while evaluating a function, a solver that
+    stopped) through Python's ``sys.stderr``, one line each, and every case they describe
+    reaches the user as motionspec's own one-line message and exit code."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+        self._line = ""
+
+    def write(self, text: str) -> int:
+        self._line += text
+        *lines, self._line = self._line.split("\n")
+        for line in lines:
+            if not line.startswith("CasADi - "):
+                self._stream.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self._line and not "CasADi - ".startswith(self._line[:9]):
+            self._stream.write(self._line)
+            self._line = ""
+        self._stream.flush()
+
+    def finish(self) -> None:
+        """Write what is left of an unfinished line, unless it is CasADi's."""
+        if self._line and not self._line.startswith("CasADi - "):
+            self._stream.write(self._line)
+        self._line = ""
+        self._stream.flush()
+
+    def __getattr__(self, name: str) -> Any:  # isatty, fileno, encoding, ...
+        return getattr(self._stream, name)
+
+
 @contextmanager
 def _errors():
-    with warnings.catch_warnings():
-        warnings.showwarning = _warn_line
-        try:
-            yield
-        except MotionspecError as exc:
-            _fail(exc)
+    stderr = sys.stderr
+    sys.stderr = filtered = _WithoutCasadi(stderr)
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = _warn_line
+            try:
+                yield
+            except MotionspecError as exc:
+                _fail(exc)
+    finally:
+        filtered.finish()
+        sys.stderr = stderr
 
 
 @contextmanager
@@ -73,10 +114,45 @@ def _progress(quiet: bool):
         yield lambda msg: status.update(f"{msg}...")
 
 
-def _output_path(path: Path, flag: str = "-o") -> Path:
-    """Refuse an output path that cannot be written, before any work is done."""
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name one file (links and relative paths resolved)."""
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def _not_an_input(path: Path, flag: str, inputs: tuple[Path, ...]) -> None:
+    """An output may not overwrite what the command reads (a file, or a file inside an
+    input folder such as an atlas): the input would be gone, or half-replaced, when the
+    command fails."""
+    for given in inputs:
+        if _same_file(path, given) or (given.is_dir() and _inside(path, given)):
+            raise SpecError(str(path), f"{flag} names an input of the command ({given})",
+                            "write the output to another file")
+
+
+def _task_inputs(task: Any) -> tuple[Path, ...]:
+    """The files a loaded task was read from: the task, its robot file, its URDF."""
+    return (task.file, task.robot.file, task.robot.urdf)
+
+
+def _output_path(path: Path, flag: str = "-o", inputs: tuple[Path, ...] = ()) -> Path:
+    """Refuse an output path that cannot be written, or that names an input, before any
+    work is done."""
     if path.is_dir():
         raise SpecError(str(path), f"{flag} names a directory", "give a file name")
+    _not_an_input(path, flag, inputs)
     _writable_ancestor(path, path.parent, flag, "give a path inside a writable folder")
     return path
 
@@ -93,10 +169,17 @@ def _writable_ancestor(path: Path, folder: Path, flag: str, fix: str) -> None:
         raise SpecError(str(path), f"{flag}: the folder {folder} is not writable", fix)
 
 
-def _output_folder(path: Path, flag: str = "-o") -> Path:
-    """Refuse a folder that cannot be written into (or made), before any work is done."""
+def _output_folder(path: Path, flag: str = "-o", inputs: tuple[Path, ...] = (),
+                   writes: tuple[str, ...] = ()) -> Path:
+    """Refuse a folder that cannot be written into (or made), or whose entries the command
+    writes (``writes``, names in it) hold one of its ``inputs``, before any work is done."""
     if path.exists() and not path.is_dir():
         raise SpecError(str(path), f"{flag} names a file", "give a folder")
+    for given in inputs:
+        for name in writes:
+            if _same_file(given, path / name) or _inside(given, path / name):
+                raise SpecError(str(path), f"{flag}: the command writes {path / name}, "
+                                f"which is its input {given}", "write into another folder")
     _writable_ancestor(path, path, flag, "give a writable folder")
     return path
 
@@ -184,12 +267,13 @@ def plan(
     from motionspec.spec import load_task
 
     with _errors():
-        out = _output_path(output)
+        out = _output_path(output, inputs=(task,))
         if backend is not None and backend not in registry.backends():
             names = registry.backends().names()
             raise SpecError("--backend", f"unknown backend {backend!r}",
                             f"use one of: {', '.join(names)}")
         spec = load_task(task)
+        _not_an_input(out, "-o", _task_inputs(spec))
         if certify or backend:
             spec = replace(spec, backend=replace(spec.backend, name=backend or "taylor"))
         with _progress(quiet) as say:
@@ -288,7 +372,7 @@ def inflate(
     from motionspec.sip.problem import compile_task
 
     with _errors():
-        out = _output_path(output)
+        out = _output_path(output, inputs=(result,))
         doc = read_json(result)
         if doc["kind"] != "plan":
             raise SpecError(str(result), f"kind is {doc['kind']!r}", "inflate a plan result")
@@ -299,6 +383,7 @@ def inflate(
                 "--backend taylor) or check the plan with motionspec verify")
         override = None if parameters is None else _box_parameters(parameters)
         problem = compile_task(_task_of(doc, result))
+        _not_an_input(out, "-o", _task_inputs(problem.task))
         x_star = np.asarray(doc["decision"]["x"], dtype=float)
         spec = inflate_spec(problem, x_star, override)
         if max_pieces is not None:
@@ -420,7 +505,7 @@ def export(
     from motionspec.result import atomic_write_text
 
     with _errors():
-        out = _output_path(output)
+        out = _output_path(output, inputs=(result,))
         motion = Motion.from_file(result)
         n = _samples_within(motion.duration, rate)
         if n > MAX_ROWS:
@@ -536,7 +621,7 @@ def replan(
     from motionspec.result import read_json, replan_document, write_json
 
     with _errors():
-        out = _output_path(output)
+        out = _output_path(output, inputs=(box,))
         if box.is_dir():  # an atlas: re-planned in the box that reaches the targets
             replanner, sol, requested, build = _replan_atlas(box, sets or [], closest,
                                                              _names(equalities), quiet)
@@ -549,6 +634,7 @@ def replan(
             requested = _parse_sets(sets or [], replanner.problem.task.target_kinds,
                                     replanner.default_targets)
             sol = replanner.replan(requested, closest=closest)
+        _not_an_input(out, "-o", _task_inputs(replanner.problem.task))
         if not sol.ok:
             from motionspec.errors import SolveError
 
@@ -618,10 +704,11 @@ def reach(
     from motionspec.result import atomic_write_text, read_json
 
     with _errors():
-        out = _output_path(output)
+        out = _output_path(output, inputs=(box,))
         doc = read_json(box)
         replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
         task = replanner.problem.task
+        _not_an_input(out, "-o", _task_inputs(task))
         names = tuple(n.strip() for n in outputs.split(",")) if outputs else tuple(task.targets)
         for n in names:
             if n not in replanner.default_targets:
@@ -747,7 +834,7 @@ def atlas(
     from motionspec.spec import load_task
 
     with _errors():
-        folder = _output_folder(output)
+        folder = _output_folder(output, inputs=(task,), writes=("atlas.json", "boxes"))
         spec = load_task(task)
         parsed = [_parse_range(item, spec.target_kinds, spec.targets) for item in ranges]
         check_ranges(parsed, spec.targets)
@@ -839,7 +926,7 @@ def show(
         if output is not None:
             _output_folder(output)
         if html is not None:
-            _output_path(html, "--html")
+            _output_path(html, "--html", tuple(p for p in (result, reach) if p))
         if result.is_dir():  # an atlas folder (motionspec atlas): its coverage map
             from motionspec.atlas import show_atlas
 
