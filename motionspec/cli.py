@@ -102,6 +102,28 @@ def _errors():
 
 
 @contextmanager
+def _interruptible():
+    """Ctrl-C (SIGINT) ends the block with KeyboardInterrupt (exit 130), whatever CasADi
+    did with it: a solver can swallow the interrupt raised in its callbacks and report a
+    failed solve, or go on. Yields ``stop()``, to call before writing anything: it raises
+    if a SIGINT came, so nothing is written after one."""
+    from motionspec.sip.ipopt import interrupts_seen
+
+    with interrupts_seen() as seen:
+        def stop() -> None:
+            if seen:
+                raise KeyboardInterrupt
+
+        try:
+            yield stop
+        except Exception:
+            if seen:  # the failure is the interrupt's doing, not the input's
+                raise KeyboardInterrupt from None
+            raise
+        stop()
+
+
+@contextmanager
 def _progress(quiet: bool):
     """A spinner on stderr while long work runs; yields a ``say(message)`` callable."""
     if quiet or not _err.is_terminal:
@@ -620,7 +642,7 @@ def replan(
     from motionspec.replan import Replanner
     from motionspec.result import read_json, replan_document, write_json
 
-    with _errors():
+    with _errors(), _interruptible() as stop:
         out = _output_path(output, inputs=(box,))
         if box.is_dir():  # an atlas: re-planned in the box that reaches the targets
             replanner, sol, requested, build = _replan_atlas(box, sets or [], closest,
@@ -642,6 +664,7 @@ def replan(
                              f"residual {sol.residual:.2g}")
         new_doc = replan_document(doc, replanner, sol, out, box)
         new_doc["solver"]["build_seconds"] = round(build, 4)
+        stop()
         write_json(new_doc, out)
     if quiet:
         return
@@ -703,7 +726,7 @@ def reach(
     from motionspec.replan import Replanner, _si_unit
     from motionspec.result import atomic_write_text, read_json
 
-    with _errors():
+    with _errors(), _interruptible() as stop:
         out = _output_path(output, inputs=(box,))
         doc = read_json(box)
         replanner = Replanner.from_document(doc, box, equalities=_names(equalities))
@@ -724,6 +747,7 @@ def reach(
         from motionspec.result import _relative
 
         text = json.dumps(result.as_dict(_relative(box, out.parent)), allow_nan=False) + "\n"
+        stop()
         atomic_write_text(out, text, "reach file")
     if quiet:
         return
