@@ -27,7 +27,6 @@ import numpy as np
 from motionspec import registry
 from motionspec.certify import Certificate, Partition, certify, replay
 from motionspec.errors import Origin, SpecError
-from motionspec.evaluate import Margins, margins
 from motionspec.motion import Motion
 from motionspec.sip.problem import Problem, compile_task
 from motionspec.trajectory import BSplineBasis
@@ -246,27 +245,35 @@ def dense_check(motion: Motion, samples: int, terms: list[dict[str, Any]] | None
     return total
 
 
-def _term_of(problem: Problem, family: str, component: str) -> str:
-    """The name of the first term of ``family`` with the component ``component``."""
-    from motionspec.evaluate import bounds_of
-
-    for name, term in zip(_term_names(problem), problem.inequalities, strict=True):
-        if term.family == family and component in bounds_of(problem, term)[0]:
-            return name
-    return family
-
-
 def problem_margins(problem: Problem, x: np.ndarray, samples: int,
                     chunk: int = DENSE_CHUNK) -> DenseReport:
-    """Every inequality term of the problem at ``samples`` instants (the time in s)."""
+    """Every inequality term of the problem at ``samples`` instants (the time in s), each
+    only inside its window; the worst of each family is named with its own term."""
+    from motionspec.evaluate import bounds_of, state_values
+
+    names = _term_names(problem)
     s_all = np.linspace(0.0, 1.0, samples)
-    total = DenseReport(samples, {}, {}, {})
+    total = DenseReport(samples, {}, {}, {}, {})
     for start in range(0, samples, chunk):
-        m: Margins = margins(problem, x, s_all[start:start + chunk])
-        total.merge(DenseReport(m.samples, dict(m.worst),
-                                {f: (c, s * float(x[0])) for f, (c, s) in m.where.items()},
-                                dict(m.violations),
-                                {f: _term_of(problem, f, c) for f, (c, _) in m.where.items()}))
+        s = s_all[start:start + chunk]
+        values = state_values(problem, x, s)
+        part = DenseReport(len(s), {}, {}, {}, {})
+        for name, term in zip(names, problem.inequalities, strict=True):
+            comps, lower, upper = bounds_of(problem, term)
+            active = term.active(s)
+            if not active.any():
+                continue  # the window holds no sample
+            v = values[term.label]
+            m = np.where(active[:, None], np.minimum(upper - v, v - lower), np.inf)
+            m = np.where(np.isnan(m), -np.inf, m)  # a NaN value is no proof of anything
+            i, c = np.unravel_index(int(np.argmin(m)), m.shape)
+            fam = term.family
+            if fam not in part.worst or m[i, c] < part.worst[fam]:
+                part.worst[fam] = float(m[i, c])
+                part.where[fam] = (comps[c], float(s[i]) * float(x[0]))
+                part.terms[fam] = name
+            part.violations[fam] = part.violations.get(fam, 0) + int(np.sum(m < 0))
+        total.merge(part)
     return total
 
 

@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import json
+import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from conftest import KICK, task_copy
 from typer.testing import CliRunner
 
 from motionspec.cli import app
@@ -231,3 +235,375 @@ def test_verify_lists_every_term_of_the_step(tmp_path: Path) -> None:
     listed = run.stdout.split("re-checked terms (")[1]
     for n in names:
         assert n in listed
+
+
+# ------------------------------------------- verify believes its own samples (issue 22.3)
+
+
+def test_verify_fails_on_a_dense_sample_past_a_limit(kick_plan, monkeypatch) -> None:
+    """A certificate that says proven (an unsound plugin, a poisoned cache: here the
+    certificate of the plan's own X*, handed back for a faster motion) is not the last word:
+    a dense sample past a limit fails, naming the term, the instant and the excess."""
+    import motionspec.verify as verify_module
+
+    problem = kick_plan.result.problem
+    fast = _retimed(kick_plan.doc, 0.31)
+    worst = margins(problem, np.asarray(fast["decision"]["x"]), np.linspace(0, 1, 2001))
+    assert worst.worst["velocity"] < 0  # the motion is unsafe
+    real = verify_module.certify
+    x_star = np.asarray(kick_plan.doc["decision"]["x"])
+
+    def poisoned(problem, x_lo, x_hi, engine, **kw):
+        return real(problem, x_star, x_star, engine, **kw)
+
+    monkeypatch.setattr(verify_module, "certify", poisoned)
+    edited = _write_beside(kick_plan.path, "poisoned.json", fast)
+    run = invoke("verify", str(edited), "--samples", "2000")
+    assert run.exit_code == 1, run.stdout
+    line = next(x for x in run.stdout.splitlines() if x.startswith("dense samples past"))
+    assert re.search(r"worst \w+\[\w+\] of joint_\w+ \(inequalities\[\d\]\) at t = "
+                     r"[\d.]+ s, by [\d.e+-]+ (rad/s|rad|N m)$", line), line
+    assert "certified: false" in run.stdout
+
+
+def _windowed_task(folder: Path, window: str = "[0.4, 0.6]") -> Path:
+    """The kick with two windowed terms the kick's motion keeps inside the window and
+    breaks outside it (a ZMP band and a knee torque bound)."""
+    return task_copy(folder, "  - {type: zmp}", "  - {type: zmp}\n"
+                     f"  - {{name: zmp_window, type: zmp, x: [-2 cm, -0.5 cm], during: {window}}}"
+                     "\n  - {name: knee_window, type: joint_torque, limits: "
+                     f"{{R_LFE_R_KN_joint: 1 N m}}, during: {window}}}",
+                     name=f"windowed{window.count('0.0')}.yaml")
+
+
+def _as_result_of(doc: dict, task_path: Path) -> dict:
+    """The plan document re-targeted at another task of the same robot: what a plan of
+    that task with the same motion would say (task record, limits with their terms)."""
+    from motionspec.contract import limit_terms
+    from motionspec.result import limits_of, term_sources
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
+    task = load_task(task_path)
+    problem = compile_task(task)
+    doc = copy.deepcopy(doc)
+    doc["task"].update(file=str(task_path), sha256=task.sha256, spec=task.raw,
+                       terms=term_sources(task), name=task.name)
+    doc["limits"] = json.loads(json.dumps({**limits_of(problem),
+                                           "terms": limit_terms(problem)}))
+    return doc
+
+
+def test_verify_applies_windows_as_the_certificate_does(kick_plan, tmp_path) -> None:
+    from motionspec.motion import Motion
+
+    task = _windowed_task(tmp_path)
+    doc = _as_result_of(kick_plan.doc, task)
+    # The file's tables drop the window: over the whole motion they would be broken.
+    assert doc["limits"]["zmp"]["x"] == pytest.approx([-0.02, -0.005], rel=1e-12)
+    s = np.linspace(0, 1, 2001)
+    motion = Motion.from_document(doc, kick_plan.path)
+    _, _, zmp = motion.dynamics_at(s)
+    outside = (s < 0.4) | (s > 0.6)
+    assert zmp[0][outside].max() > -0.005 and zmp[0][~outside].max() < -0.005
+    result = _write_beside(kick_plan.path, "windowed.json", doc)
+    run = invoke("verify", str(result), "--samples", "4000")
+    assert run.exit_code == 0, run.stdout
+    assert "zmp_window, knee_window" in run.stdout and "dense samples past" not in run.stdout
+    assert "nan" not in run.stdout  # every family has a row, contact included
+    # The same terms checked through --task, and a window that holds where the motion
+    # breaks them: refused, by the dense samples too.
+    run = invoke("verify", str(kick_plan.path), "--task", str(task), "--samples", "4000")
+    assert run.exit_code == 0 and "nan" not in run.stdout, run.stdout
+    wide = _windowed_task(tmp_path, "[0.0, 0.6]")
+    run = invoke("verify", str(kick_plan.path), "--task", str(wide), "--samples", "4000")
+    assert run.exit_code == 1, run.stdout
+    assert re.search(r"dense samples past a limit: \d+; worst .* of (zmp|knee)_window at t",
+                     run.stdout), run.stdout
+    # A file whose window was edited away is not the task's contract.
+    doc["limits"]["terms"][4]["during"] = [0.0, 1.0]
+    run = invoke("verify", str(_write_beside(kick_plan.path, "window_edited.json", doc)),
+                 "--samples", "2000")
+    assert run.exit_code == 1
+    assert "contract differs from the task: limits.terms[4]" in run.stdout
+
+
+# --------------------------------------- every contract field is checked (issue 22.4)
+
+
+def _independent_torque_excess(doc: dict, urdf: Path) -> float:
+    """The largest torque past the task's limits of the motion as the file describes it
+    (its URDF, its locked joints), by pinocchio's RNEA on the free-flyer model."""
+    from conftest import joint_state
+    from test_dynamics import reference
+
+    s = np.linspace(0, 1, 101)
+    q, qd, qdd = joint_state(doc, s)
+    joints = doc["trajectory"]["joints"]
+    limits = doc["limits"]["torque"]
+    worst = -np.inf
+    for k in range(len(s)):
+        tau, _ = reference(urdf, doc["robot"]["support_frame"], joints, doc["robot"]["locked"],
+                           q[:, k], qd[:, k], qdd[:, k])
+        for j, name in enumerate(joints):
+            lo, hi = limits[name]
+            worst = max(worst, tau[j] - hi, lo - tau[j])
+    return float(worst)
+
+
+def _heavier_urdf(folder: Path) -> Path:
+    from conftest import URDF
+
+    text = URDF.read_text(encoding="utf-8")
+    heavier = re.sub(r'(<mass\s+value=")([^"]+)(")',
+                     lambda m: f"{m[1]}{3 * float(m[2])!r}{m[3]}", text)
+    assert heavier != text
+    out = folder / "hoap3_x3.urdf"
+    out.write_text(heavier, encoding="utf-8")
+    return out
+
+
+def _locked_edit(d: dict, _: Path) -> None:
+    d["robot"]["locked"].update(WAIST_CHEST_joint=0.9, CHEST_L_SFE_joint=-1.5,
+                                CHEST_R_SFE_joint=-1.5)
+
+
+def _urdf_edit(d: dict, folder: Path) -> None:
+    d["robot"]["urdf"] = str(_heavier_urdf(folder))
+
+
+CONTRACT_EDITS: dict[str, tuple[Callable[[dict, Path], None], str]] = {
+    "locked chest and shoulders": (_locked_edit, "robot.locked."),
+    "urdf with every mass x3": (_urdf_edit, "robot.urdf"),
+    "urdf sha256": (lambda d, _: d["robot"].update(urdf_sha256="0" * 64),
+                    "robot.urdf_sha256"),
+    "urdf sha256 dropped": (lambda d, _: d["robot"].pop("urdf_sha256"), "robot.urdf_sha256"),
+    "a locked joint dropped": (lambda d, _: d["robot"]["locked"].pop("H_PAN_H_TILT_joint"),
+                               "robot.locked.H_PAN_H_TILT_joint"),
+    "support frame": (lambda d, _: d["robot"].update(support_frame="L_SOLE"),
+                      "robot.support_frame"),
+    "extra frame": (lambda d, _: d["robot"].update(extra_frames=[
+        {"name": "TOE", "parent": "R_SOLE", "xyz": [0.1, 0, 0], "rpy": [0, 0, 0]}]),
+        "robot.extra_frames[0]"),
+    "limits.terms dropped": (lambda d, _: d["limits"].pop("terms"), "limits.terms"),
+    "a term's bound": (lambda d, _: d["limits"]["terms"][2]["bounds"].update(
+        R_LFE_R_KN_joint=[-45.0, 45.0]), "limits.terms[2]"),
+}
+
+
+@pytest.mark.parametrize("name", list(CONTRACT_EDITS))
+def test_verify_names_a_contract_field_the_task_does_not_give(kick_plan, tmp_path,
+                                                              name) -> None:
+    from conftest import URDF
+
+    edit, field_path = CONTRACT_EDITS[name]
+    doc = copy.deepcopy(kick_plan.doc)
+    edit(doc, tmp_path)
+    if name in ("locked chest and shoulders", "urdf with every mass x3"):
+        # The attack is real: the motion the file describes breaks the torque limits.
+        urdf = Path(doc["robot"]["urdf"]) if Path(doc["robot"]["urdf"]).is_absolute() else URDF
+        assert _independent_torque_excess(kick_plan.doc, URDF) < 0
+        assert _independent_torque_excess(doc, urdf) > 1.0
+    edited = _write_beside(kick_plan.path, f"contract_{name.replace(' ', '_')}.json", doc)
+    run = invoke("verify", str(edited), "--samples", "2000")
+    assert run.exit_code == 1, run.stdout + run.stderr
+    lines = [x for x in run.stdout.splitlines() if x.startswith("contract differs")]
+    assert len(lines) == 1 and f"contract differs from the task: {field_path}" in lines[0], \
+        run.stdout
+    assert "certified: false" in run.stdout
+
+
+def test_replan_refuses_a_box_whose_robot_was_edited(kick_box: Path, tmp_path: Path) -> None:
+    doc = read_json(kick_box)
+    _locked_edit(doc, tmp_path)
+    bad = _write_beside(kick_box, "box_locked.json", doc)
+    out = tmp_path / "replanned.json"
+    run = invoke("replan", str(bad), "--set", "ball.x=1.01cm", "-o", str(out))
+    assert run.exit_code == 2, run.stdout
+    _one_line_error(run, "robot.locked.", "not the task's contract")
+    assert not out.exists()
+
+
+def _with_duration(doc: dict, lower: float) -> dict:
+    """The box with its duration moving down to ``lower`` (in inflate.parameters only:
+    box.parameters holds control points, never the duration)."""
+    doc = copy.deepcopy(doc)
+    t_star = doc["decision"]["x"][0]
+    doc["inflate"]["parameters"].append({"label": "T", "x_index": 0, "optimal": t_star,
+                                         "lower": lower, "upper": t_star})
+    return doc
+
+
+def test_verify_reads_a_box_as_replan_does(kick_box: Path, tmp_path: Path) -> None:
+    doc = read_json(kick_box)
+    problem = Replanner.from_file(kick_box).problem
+    x = np.asarray(doc["decision"]["x"], dtype=float)
+    x[0] = 0.30
+    assert margins(problem, x, np.linspace(0, 1, 2001)).worst["velocity"] < -0.5
+    faster = _write_beside(kick_box, "box_T030.json", _with_duration(doc, 0.30))
+    run = invoke("verify", str(faster), "--box-motions", "4")
+    assert run.exit_code == 1, run.stdout + run.stderr
+    assert "certified: false" in run.stdout
+    run = invoke("replan", str(faster), "--set", "ball.x=1.01cm", "-o", str(tmp_path / "r.json"))
+    assert run.exit_code == 2 and not (tmp_path / "r.json").exists()
+    # Out of the task's duration range: refused on reading, by both, with the same line.
+    short = _write_beside(kick_box, "box_T020.json", _with_duration(doc, 0.20))
+    for args in (["verify", str(short)], ["replan", str(short), "-o", str(tmp_path / "r.json")]):
+        run = invoke(*args)
+        assert run.exit_code == 2, run.stdout
+        _one_line_error(run, "inflate.parameters[6]", "leaves the task's")
+    # Widened in inflate.parameters alone (box.parameters, the contract, as it was).
+    wide = copy.deepcopy(doc)
+    p = wide["inflate"]["parameters"][0]
+    p["upper"] = p["optimal"] + 10 * (p["upper"] - p["optimal"])
+    wide_path = _write_beside(kick_box, "box_inflate_only.json", wide)
+    for args in (["verify", str(wide_path)],
+                 ["replan", str(wide_path), "-o", str(tmp_path / "r.json")]):
+        run = invoke(*args)
+        assert run.exit_code == 2, run.stdout
+        _one_line_error(run, "box.parameters[", "does not match inflate.parameters")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_verify_prints_what_it_checked_against(kick_plan) -> None:
+    run = invoke("verify", str(kick_plan.path), "--samples", "2000")
+    assert run.exit_code == 0, run.stdout
+    assert (f"checked against: task file {KICK.resolve()} (sha256 "
+            f"{kick_plan.doc['task']['sha256']})") in run.stdout
+    doc = copy.deepcopy(kick_plan.doc)
+    doc["task"]["file"] = str(ROOT / "tasks" / "gone_for_the_print.yaml")
+    gone = _write_beside(kick_plan.path, "task_gone_print.json", doc)
+    run = invoke("verify", str(gone), "--samples", "2000")
+    assert run.exit_code == 0, run.stdout
+    line = next(x for x in run.stdout.splitlines() if x.startswith("checked against:"))
+    assert line.startswith(f"checked against: the task embedded in {gone} (task.spec;")
+    assert re.search(r"sha256 [0-9a-f]{64} of its JSON$", line), line
+    assert "/tmp" not in line.replace(str(gone), "")  # no deleted temporary copy
+
+
+# ------------------------------------------------------- term versions (issue 22.7)
+
+
+def test_verify_says_when_a_term_comes_from_another_version(kick_plan) -> None:
+    doc = copy.deepcopy(kick_plan.doc)
+    k = next(i for i, t in enumerate(doc["task"]["terms"]) if t["type"] == "joint_torque")
+    doc["task"]["terms"][k]["version"] = "0.0.1"
+    old = _write_beside(kick_plan.path, "old_version.json", doc)
+    run = invoke("verify", str(old), "--samples", "2000")
+    assert run.exit_code == 1, run.stdout
+    assert f"another version: task.terms[{k}]: inequalities type 'joint_torque'" in run.stdout
+    assert "planned with motionspec 0.0.1" in run.stdout
+    run = invoke("verify", str(old), "--samples", "2000", "--accept-versions")
+    assert run.exit_code == 0, run.stdout
+    assert f"accepted: task.terms[{k}]" in run.stdout
+
+
+# ------------------------------------------ an atlas re-plans only its own boxes (22.5)
+
+
+def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
+    """A one-box atlas of the kick around ``box`` (written by hand: no Dask build), its
+    outer hull wide, so that the box is tried for any target near the kick's."""
+    from motionspec.atlas import _validate
+    from motionspec.result import _relative
+
+    boxes = folder / "boxes"
+    boxes.mkdir(parents=True, exist_ok=True)
+    doc = read_json(box)
+    # The box's own paths (its task, its URDF), re-anchored on its place in the atlas.
+    for section, key in (("task", "file"), ("robot", "urdf")):
+        doc[section][key] = _relative(box.parent / doc[section][key], boxes)
+    write_json(doc, boxes / "k0.box.json")
+    if reach is not None:
+        (boxes / "k0.reach.json").write_text(json.dumps(reach), encoding="utf-8")
+    atlas = {
+        "format": "motionspec.atlas/1", "kind": "atlas", "created": "2026-12-21T00:00:00+00:00",
+        "motionspec_version": "0", "task": {"name": "hoap3_kick",
+                                            "file": _relative(KICK, folder),
+                                            "sha256": hashlib.sha256(KICK.read_bytes()
+                                                                     ).hexdigest()},
+        "ranges": [{"name": "ball.x", "lower": 0.009, "upper": 0.011, "points": 2}],
+        "equalities": None,
+        "boxes": [{"key": "k0", "seed": {"ball.x": 0.01}, "box_file": "boxes/k0.box.json",
+                   "reach_file": "boxes/k0.reach.json", "plan_file": "boxes/k0.plan.json",
+                   "delta": 0.1, "covered": [], "covered_centres": [], "covered_probes": [],
+                   "outer_hull": {"lower": [-1.0], "upper": [1.0]}, "resumed": False}],
+        "failed": [], "coverage": {"share": 0.0, "covered": 0, "grid_targets": 2, "cells": 1,
+                                   "centres_covered": 0, "probes": 0, "probes_covered": 0,
+                                   "meaning": "by hand"},
+        "holes": [], "build": {"box_seconds": 1.0, "max_boxes": 1, "batch": 1, "workers": 1,
+                               "rounds": 1, "elapsed": 0.0}}
+    _validate(atlas, "atlas.json")
+    (folder / "atlas.json").write_text(json.dumps(atlas), encoding="utf-8")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def free_yaw_box(tmp_path_factory) -> Path:
+    """A certified box (delta 0: X* alone) of the free-yaw kick: same robot, joints,
+    basis and targets as the kick, its hip yaws free (the optimum yaws one to 90 deg)."""
+    from conftest import FREE_YAW
+
+    from motionspec.plan import plan
+    from motionspec.result import plan_document
+    from motionspec.spec import load_task
+
+    folder = tmp_path_factory.mktemp("free_yaw")
+    result = plan(load_task(FREE_YAW))
+    plan_path = folder / "plan.json"
+    plan_doc = plan_document(result, plan_path)
+    write_json(plan_doc, plan_path)
+    problem = result.problem
+    spec = dataclasses.replace(inflate_spec(problem, result.x), seconds=1e-6)
+    box = inflate(problem, result.x, spec)
+    out = folder / "box.json"
+    doc = box_document(plan_doc, box, problem, out, plan_path)
+    assert doc["certified"]
+    write_json(doc, out)
+    return out
+
+
+def test_an_atlas_refuses_a_box_of_another_task(kick_box, free_yaw_box, tmp_path) -> None:
+    import math
+
+    out = tmp_path / "replanned.json"
+    own = _atlas(tmp_path / "own", kick_box)
+    run = invoke("replan", str(own), "--set", "ball.x=1.005cm", "-o", str(out), "-q")
+    assert run.exit_code == 0, run.stderr
+    out.unlink()
+    # The other task's box is certified for its own task, and unsafe for the atlas's: its
+    # hip yaw is far past the kick's 10 deg limit.
+    other = read_json(free_yaw_box)
+    assert Replanner.from_file(free_yaw_box).recheck is not None
+    yaw = max(abs(v) for j, row in zip(other["trajectory"]["joints"],
+                                       other["trajectory"]["control_points"], strict=True)
+              if j.startswith("WAIST_") and j.endswith("_LR_joint") for v in row)
+    assert yaw - math.radians(10) > 1.0
+    swapped = _atlas(tmp_path / "swapped", free_yaw_box)
+    swapped_box = json.loads((swapped / "boxes" / "k0.box.json").read_text())
+    assert swapped_box["task"]["name"] == "hoap3_kick_free_yaw"
+    run = invoke("replan", str(swapped), "--set", "ball.x=1cm", "-o", str(out))
+    assert run.exit_code == 2, run.stdout + run.stderr
+    _one_line_error(run, "k0.box.json", "another task")
+    assert not out.exists()
+
+
+def test_an_atlas_refuses_a_bad_reach_file(kick_box, tmp_path) -> None:
+    out = tmp_path / "replanned.json"
+    truncated = _atlas(tmp_path / "truncated", kick_box, reach={})
+    (truncated / "boxes" / "k0.reach.json").write_text('{"sub_boxes": {"outputs_lo',
+                                                       encoding="utf-8")
+    run = invoke("replan", str(truncated), "--set", "ball.x=1cm", "-o", str(out))
+    assert run.exit_code == 2, run.stdout + run.stderr
+    _one_line_error(run, "k0.reach.json", "not a valid reach file")
+    # A reach file of a box with another number of parameters (5, the box moves 6).
+    m = len(read_json(kick_box)["inflate"]["parameters"])
+    reach = {"sub_boxes": {"outputs_lower": [[-1.0]], "outputs_upper": [[1.0]],
+                           "parameters_lower": [[0.0] * (m - 1)],
+                           "parameters_upper": [[0.0] * (m - 1)], "replannable": [True]},
+             "replannable": {"samples": []}}
+    shaped = _atlas(tmp_path / "shaped", kick_box, reach=reach)
+    run = invoke("replan", str(shaped), "--set", "ball.x=1.3cm", "-o", str(out))
+    assert run.exit_code == 2, run.stdout + run.stderr
+    _one_line_error(run, "k0.reach.json", "sub_boxes.parameters_lower", f"{m - 1} parameters")
+    assert not out.exists()
