@@ -501,6 +501,10 @@ def test_verify_says_when_a_term_comes_from_another_version(kick_plan) -> None:
 # ------------------------------------------ an atlas re-plans only its own boxes (22.5)
 
 
+KEY = "0123456789abcdef"  # an atlas box's key: 16 hex digits
+BOX, REACH = f"{KEY}.box.json", f"{KEY}.reach.json"
+
+
 def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
     """A one-box atlas of the kick around ``box`` (written by hand: no Dask build), its
     outer hull wide, so that the box is tried for any target near the kick's."""
@@ -513,9 +517,9 @@ def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
     # The box's own paths (its task, its URDF), re-anchored on its place in the atlas.
     for section, key in (("task", "file"), ("robot", "urdf")):
         doc[section][key] = _relative(box.parent / doc[section][key], boxes)
-    write_json(doc, boxes / "k0.box.json")
+    write_json(doc, boxes / BOX)
     if reach is not None:
-        (boxes / "k0.reach.json").write_text(json.dumps(reach), encoding="utf-8")
+        (boxes / REACH).write_text(json.dumps(reach), encoding="utf-8")
     atlas = {
         "format": "motionspec.atlas/1", "kind": "atlas", "created": "2026-12-21T00:00:00+00:00",
         "motionspec_version": "0", "task": {"name": "hoap3_kick",
@@ -524,8 +528,8 @@ def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
                                                                      ).hexdigest()},
         "ranges": [{"name": "ball.x", "lower": 0.009, "upper": 0.011, "points": 2}],
         "equalities": None,
-        "boxes": [{"key": "k0", "seed": {"ball.x": 0.01}, "box_file": "boxes/k0.box.json",
-                   "reach_file": "boxes/k0.reach.json", "plan_file": "boxes/k0.plan.json",
+        "boxes": [{"key": KEY, "seed": {"ball.x": 0.01}, "box_file": f"boxes/{BOX}",
+                   "reach_file": f"boxes/{REACH}", "plan_file": f"boxes/{KEY}.plan.json",
                    "delta": 0.1, "covered": [], "covered_centres": [], "covered_probes": [],
                    "outer_hull": {"lower": [-1.0], "upper": [1.0]}, "resumed": False}],
         "failed": [], "coverage": {"share": 0.0, "covered": 0, "grid_targets": 2, "cells": 1,
@@ -580,22 +584,22 @@ def test_an_atlas_refuses_a_box_of_another_task(kick_box, free_yaw_box, tmp_path
               if j.startswith("WAIST_") and j.endswith("_LR_joint") for v in row)
     assert yaw - math.radians(10) > 1.0
     swapped = _atlas(tmp_path / "swapped", free_yaw_box)
-    swapped_box = json.loads((swapped / "boxes" / "k0.box.json").read_text())
+    swapped_box = json.loads((swapped / "boxes" / BOX).read_text())
     assert swapped_box["task"]["name"] == "hoap3_kick_free_yaw"
     run = invoke("replan", str(swapped), "--set", "ball.x=1cm", "-o", str(out))
     assert run.exit_code == 2, run.stdout + run.stderr
-    _one_line_error(run, "k0.box.json", "another task")
+    _one_line_error(run, BOX, "another task")
     assert not out.exists()
 
 
 def test_an_atlas_refuses_a_bad_reach_file(kick_box, tmp_path) -> None:
     out = tmp_path / "replanned.json"
     truncated = _atlas(tmp_path / "truncated", kick_box, reach={})
-    (truncated / "boxes" / "k0.reach.json").write_text('{"sub_boxes": {"outputs_lo',
+    (truncated / "boxes" / REACH).write_text('{"sub_boxes": {"outputs_lo',
                                                        encoding="utf-8")
     run = invoke("replan", str(truncated), "--set", "ball.x=1cm", "-o", str(out))
     assert run.exit_code == 2, run.stdout + run.stderr
-    _one_line_error(run, "k0.reach.json", "not a valid reach file")
+    _one_line_error(run, REACH, "not a valid reach file")
     # A reach file of a box with another number of parameters (5, the box moves 6).
     m = len(read_json(kick_box)["inflate"]["parameters"])
     reach = {"sub_boxes": {"outputs_lower": [[-1.0]], "outputs_upper": [[1.0]],
@@ -605,5 +609,5 @@ def test_an_atlas_refuses_a_bad_reach_file(kick_box, tmp_path) -> None:
     shaped = _atlas(tmp_path / "shaped", kick_box, reach=reach)
     run = invoke("replan", str(shaped), "--set", "ball.x=1.3cm", "-o", str(out))
     assert run.exit_code == 2, run.stdout + run.stderr
-    _one_line_error(run, "k0.reach.json", "sub_boxes.parameters_lower", f"{m - 1} parameters")
+    _one_line_error(run, REACH, "sub_boxes.parameters_lower", f"{m - 1} parameters")
     assert not out.exists()
