@@ -756,3 +756,141 @@ def test_a_limit_magnitude_must_be_positive(task, term, value, tmp_path) -> None
     text = refused(invoke("validate", str(bad)), bad, f"inequalities[{k}].limits.{joint}",
                    line=True)
     assert "is not above 0" in text
+
+
+# ------------------------------------------------------------------ issue 22.7
+
+
+def _robot_copy(folder: Path) -> tuple[Path, Path]:
+    """The HOAP-3 robot file and URDF copied into ``folder``, and a kick task using them."""
+    import shutil
+
+    from conftest import ROBOT_FILE, task_copy
+
+    robot = folder / "hoap3.yaml"
+    shutil.copy(ROBOT_FILE, robot)
+    shutil.copy(URDF, folder / URDF.name)
+    task = task_copy(folder, f"robot: {ROBOT_FILE.as_posix()}", f"robot: {robot.as_posix()}")
+    return task, robot
+
+
+def test_an_output_may_not_name_an_input(kick_plan, kick_box, tmp_path) -> None:
+    import shutil
+
+    task, robot = _robot_copy(tmp_path)
+    plan = tmp_path / "plan.json"
+    shutil.copy(kick_plan.path, plan)
+    box = tmp_path / "box.json"
+    shutil.copy(kick_box, box)
+    atlas = tmp_path / "atlas"
+    (atlas / "boxes").mkdir(parents=True)
+    (atlas / "boxes" / "x.box.json").write_text("{}", encoding="utf-8")
+    cases = [(["plan", str(task), "-o", str(task)], task),
+             (["plan", str(task), "-o", str(robot)], robot),
+             (["plan", str(task), "-o", str(tmp_path / URDF.name)], tmp_path / URDF.name),
+             (["inflate", str(plan), "-o", str(plan)], plan),
+             (["export", str(plan), "-o", str(plan)], plan),
+             (["replan", str(box), "--set", "ball.x=1cm", "-o", str(box)], box),
+             (["reach", str(box), "-o", str(box)], box),
+             (["replan", str(atlas), "-o", str(atlas / "boxes" / "x.box.json")],
+              atlas / "boxes" / "x.box.json"),
+             (["show", str(plan), "--html", str(plan)], plan),
+             (["atlas", str(task), "--range", "ball.x=1cm..2cm", "-o", str(tmp_path)],
+              tmp_path)]
+    before = listing(tmp_path)
+    for args, named in cases:
+        run = invoke(*args)
+        text = refused(run, named, "-o" if "--html" not in args else "--html")
+        assert "input" in text, text
+        assert listing(tmp_path) == before, args
+
+
+def test_no_casadi_warning_reaches_the_terminal(kick_box, tmp_path) -> None:
+    out = tmp_path / "re.json"
+    run = invoke("replan", str(kick_box), "--set", "ball.x=1e308", "-o", str(out))
+    assert run.exit_code == 3, run.stderr
+    assert "CasADi" not in run.stderr + run.stdout and "WARNING" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_the_casadi_filter_keeps_every_other_line() -> None:
+    import io
+
+    from motionspec.cli import _WithoutCasadi
+
+    sink = io.StringIO()
+    stream = _WithoutCasadi(sink)
+    stream.write("warning: kept\nCasADi - 2026-12-21 WARNING(\"f: NaN detected\") [x]\n")
+    stream.write("Cas")  # a line that only starts like CasADi's
+    stream.write("e closed\nerror: la")
+    stream.write("st\n")
+    stream.finish()
+    assert sink.getvalue() == "warning: kept\nCase closed\nerror: last\n"
+
+
+def _interrupt_in(monkeypatch, module: Any, name: str) -> None:
+    """``module.name`` receives a SIGINT while it runs, and swallows the KeyboardInterrupt
+    as a CasADi solver does with one raised in its callbacks: the command must still exit
+    130 and write nothing."""
+    original = getattr(module, name)
+
+    def interrupted(*args: Any, **kwargs: Any) -> Any:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here
+        except KeyboardInterrupt:
+            pass
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, interrupted)
+
+
+def test_sigint_during_replan_closest_exits_130(kick_box, tmp_path, monkeypatch) -> None:
+    from motionspec.replan import Replanner
+
+    _interrupt_in(monkeypatch, Replanner, "closest")
+    out = tmp_path / "re.json"
+    run = invoke("replan", str(kick_box), "--set", "ball.x=1.2cm", "--closest", "-o", str(out))
+    assert run.exit_code == 130, (run.stdout, run.stderr)
+    assert "Traceback" not in run.stderr and listing(tmp_path) == {}
+
+
+def test_sigint_during_reach_exits_130(kick_box, tmp_path, monkeypatch) -> None:
+    import motionspec.reach as reach_module
+
+    _interrupt_in(monkeypatch, reach_module, "reach")
+    out = tmp_path / "reach.json"
+    run = invoke("reach", str(kick_box), "-o", str(out), "--samples", "20",
+                 "--replan-samples", "2", "--splits", "2")
+    assert run.exit_code == 130, (run.stdout, run.stderr)
+    assert "Traceback" not in run.stderr and listing(tmp_path) == {}
+
+
+HUGE = {
+    "frame xyz": lambda d: d.setdefault("frames", []).append(
+        {"name": "TOE", "parent": "R_SOLE", "xyz": [1e30, 0.0, 0.0]}),
+    "frame rpy": lambda d: d.setdefault("frames", []).append(
+        {"name": "TOE", "parent": "R_SOLE", "xyz": [0.0, 0.0, 0.0], "rpy": [0.0, -1e30, 0.0]}),
+    "sole": lambda d: d["feet"]["right"].update(x=[-0.05, 1e30]),
+    "posture": lambda d: d["posture"].update(WAIST_CHEST_joint=1e30),
+    "torque limit": lambda d: d.setdefault("limits", {}).setdefault("torque", {}).update(
+        WAIST_CHEST_joint=1e30),
+    "position limit": lambda d: d.setdefault("limits", {}).setdefault("position", {}).update(
+        WAIST_CHEST_joint=[-1e30, 1.0]),
+}
+
+
+@pytest.mark.parametrize("name", list(HUGE))
+def test_a_robot_file_magnitude_out_of_range_is_refused(name, tmp_path) -> None:
+    from conftest import ROBOT_FILE
+
+    data, _ = load_yaml_file(ROBOT_FILE, "robot file")
+    _absolute_urdf(data, ROBOT_FILE)
+    HUGE[name](data)
+    bad = tmp_path / "robot.yaml"
+    bad.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    before = listing(tmp_path)
+    text = refused(invoke("validate", str(bad)), bad, "", line=True)
+    assert re.search(r"\w+(\.\w+|\[\d\])+: -?1e\+30 is (above|below) the (maximum|minimum) "
+                     r"-?1000", text), text
+    assert listing(tmp_path) == before
