@@ -85,6 +85,8 @@ def _robot(doc: dict[str, Any], path: str | Path, problem: Any) -> str | None:
         return "robot.urdf_sha256: missing (a file of format 2 records it)"
     if recorded is not None and recorded != want:
         return _differs("robot.urdf_sha256", recorded, want)
+    if "name" in robot and robot["name"] != problem.robot.spec.name:
+        return _differs("robot.name", robot["name"], problem.robot.spec.name)
     if robot["support_frame"] != problem.ctx.support_foot.frame:
         return _differs("robot.support_frame", robot["support_frame"],
                         problem.ctx.support_foot.frame)

@@ -785,6 +785,8 @@ def test_an_output_may_not_name_an_input(kick_plan, kick_box, tmp_path) -> None:
     atlas = tmp_path / "atlas"
     (atlas / "boxes").mkdir(parents=True)
     (atlas / "boxes" / "x.box.json").write_text("{}", encoding="utf-8")
+    atlas_task = atlas / "boxes" / "task.yaml"  # where the atlas writes its boxes
+    atlas_task.write_bytes(task.read_bytes())
     cases = [(["plan", str(task), "-o", str(task)], task),
              (["plan", str(task), "-o", str(robot)], robot),
              (["plan", str(task), "-o", str(tmp_path / URDF.name)], tmp_path / URDF.name),
@@ -795,8 +797,8 @@ def test_an_output_may_not_name_an_input(kick_plan, kick_box, tmp_path) -> None:
              (["replan", str(atlas), "-o", str(atlas / "boxes" / "x.box.json")],
               atlas / "boxes" / "x.box.json"),
              (["show", str(plan), "--html", str(plan)], plan),
-             (["atlas", str(task), "--range", "ball.x=1cm..2cm", "-o", str(tmp_path)],
-              tmp_path)]
+             (["atlas", str(atlas_task), "--range", "ball.x=1cm..2cm", "-o", str(atlas)],
+              atlas)]
     before = listing(tmp_path)
     for args, named in cases:
         run = invoke(*args)
