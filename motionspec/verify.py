@@ -3,9 +3,12 @@
 Nothing the file says about safety is taken on trust. The problem is rebuilt through the
 registries from the task the result names (its file, SHA-256 checked, or the task embedded
 in the result when that file is gone), so every inequality is re-derived: the built-in
-limits, the step's clearance, any plugin's terms. The file's ``limits`` block (the contract
-other tools read) must be the one that problem gives: a result whose limits were edited
-fails. The motion (``decision.x``) must be the one ``trajectory`` describes.
+limits, the step's clearance, any plugin's terms. Every contract field other tools read
+(robot, trajectory basis, ``limits`` with their windows) must be the one that problem gives
+(:mod:`motionspec.contract`): a result whose robot or limits were edited fails. The motion
+(``decision.x``) must be the one ``trajectory`` describes, a box's bounds are read as
+``replan`` reads them (:mod:`motionspec.boxdoc`), and any dense sample past a limit fails
+whatever the certificate says.
 
 Then the certificate is recomputed (for a box: its recorded pieces are replayed over the
 box the file states, or searched afresh for a file without them), and the motion is sampled
