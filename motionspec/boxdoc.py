@@ -21,7 +21,7 @@ import numpy as np
 
 from motionspec.errors import Origin, SpecError
 
-__all__ = ["BoxParameter", "bounds_of_parameters", "box_parameters"]
+__all__ = ["BoxParameter", "bounds_of_parameters", "box_parameters", "control_point_bounds"]
 
 _FIX = "regenerate the box file"
 
@@ -116,4 +116,26 @@ def bounds_of_parameters(x_star: np.ndarray,
     x_lo, x_hi = np.array(x_star, dtype=float), np.array(x_star, dtype=float)
     for p in params:
         x_lo[p.x_index], x_hi[p.x_index] = p.lower, p.upper
+    return x_lo, x_hi
+
+
+def control_point_bounds(doc: dict[str, Any], x_star: np.ndarray, joints: Sequence[str],
+                         basis: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """The X bounds ``box.parameters`` alone states, the duration fixed: for a document with
+    a ``box`` but no ``inflate`` section (nothing to re-plan over, nothing to disagree
+    with), which ``replan`` refuses and ``verify`` certifies from scratch."""
+    x_star = np.asarray(x_star, dtype=float)
+    x_lo, x_hi = x_star.copy(), x_star.copy()
+    for k, item in enumerate(doc["box"]["parameters"]):
+        field = f"box.parameters[{k}]"
+        if item["joint"] not in joints or not 0 <= item["index"] < basis.n_ctrl:
+            raise _bad(where, field, "names no control point of trajectory")
+        free = int(np.argmax(basis.expand[item["index"]]))
+        i = 1 + list(joints).index(item["joint"]) * basis.n_free + free
+        lo, hi = float(item["lower"]), float(item["upper"])
+        if not lo <= x_star[i] <= hi:
+            raise _bad(where, field, "the box does not contain the motion it was built around")
+        if x_lo[i] != x_star[i] and (x_lo[i], x_hi[i]) != (lo, hi):
+            raise _bad(where, field, "tied control points disagree on their bounds")
+        x_lo[i], x_hi[i] = lo, hi
     return x_lo, x_hi

@@ -285,10 +285,12 @@ def box_bounds(doc: dict, decision: Decision, path: str,
     """X bounds of a result's box, read exactly as ``replan`` reads them
     (:func:`motionspec.boxdoc.box_parameters`: ``inflate.parameters``, the duration
     included, and ``box.parameters`` saying the same)."""
-    from motionspec.boxdoc import bounds_of_parameters, box_parameters
+    from motionspec.boxdoc import bounds_of_parameters, box_parameters, control_point_bounds
 
     if not isinstance(doc.get("box"), dict):
         raise _bad(path, "box", "missing: a box result states its bounds there")
+    if "inflate" not in doc:
+        return control_point_bounds(doc, decision.x, decision.joints, decision.basis, path)
     params = box_parameters(doc, decision.x, decision.joints, decision.basis, path, duration)
     return bounds_of_parameters(decision.x, params)
 
