@@ -160,6 +160,7 @@ class Certificate:
     enclosures: int = 0
     seconds: float = 0.0
     tree: Partition | None = None
+    units: dict[str, str] = field(default_factory=dict)  # family -> unit of its bounds
 
     def by_family(self) -> dict[str, float]:
         """Largest excess per constraint family (pointwise and linear)."""
@@ -177,6 +178,7 @@ class Certificate:
             "enclosures": self.enclosures,
             "seconds": round(self.seconds, 4),
             "families": self.by_family(),
+            "units": dict(self.units),
             "constraints": [
                 {"component": c, "family": f, "max_upper_bound": float(e)}
                 for c, f, e in zip(self.components, self.families, self.excess, strict=True)
@@ -347,7 +349,8 @@ def certify(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     linear = linear_excess(problem, x_lo, x_hi)
     certified = bool((per_comp <= 0).all() and all(v <= 0 for v in linear.values()))
     return Certificate(certified, backend.name, comps, fams, leaves, per_comp, linear,
-                       violations, over, count, time.perf_counter() - start, tree)
+                       violations, over, count, time.perf_counter() - start, tree,
+                       meta.family_units(problem.linear))
 
 
 def replay(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
@@ -377,7 +380,8 @@ def replay(problem, x_lo: np.ndarray, x_hi: np.ndarray, backend: Backend,
     order = np.lexsort((ivs[:, 1], ivs[:, 0]))
     return Certificate(certified, backend.name, meta.labels, meta.families, ivs[order],
                        excess, linear, enclosures=len(ivs),
-                       seconds=time.perf_counter() - start, tree=tree)
+                       seconds=time.perf_counter() - start, tree=tree,
+                       units=meta.family_units(problem.linear))
 
 
 def check_samples(problem, backend: Backend, ivs: np.ndarray, blo: np.ndarray,

@@ -224,9 +224,6 @@ def _margin_table(title: str, margins: dict[str, Any]) -> Table:
     return table
 
 
-UNITS = {"position": "rad", "velocity": "rad/s", "torque": "N m", "zmp": "m", "contact": "N"}
-# Certificates prove the ZMP bounds as moments about the sole's bounds (no division by fz).
-CERT_UNITS = UNITS | {"zmp": "N m", "contact": "N"}
 
 
 def _validate_robot(path: Path) -> None:
@@ -355,7 +352,8 @@ def plan(
                              doc["margins"]["dense"]))
     cert = doc.get("certificate")
     if cert:
-        fams = ", ".join(f"{f} {v:+.3g} {CERT_UNITS.get(f, '')}"
+        units = cert.get("units", {})
+        fams = ", ".join(f"{f} {v:+.3g} {units.get(f, '')}".rstrip()
                          for f, v in cert["families"].items())
         _out.print(f"certificate ({cert['backend']}, {cert['intervals']} intervals, "
                    f"{cert['rounds']} round(s), {cert['seconds']:.2f} s): largest upper bound "
@@ -517,12 +515,15 @@ def verify(
         table.add_column(col, justify="left" if col == "family" else "right",
                          overflow="fold")
     bounds = cert.by_family()
+    # Values in their terms' units; a family no term owns (the ZMP's contact force row) in
+    # its certificate rows' unit.
+    value_units = {**cert.units, **check.units}
     for family in list(bounds) + [f for f in dense.worst if f not in bounds]:
-        bound = (f"{bounds[family]:+.4g} {CERT_UNITS.get(family, '')}" if family in bounds
+        bound = (f"{bounds[family]:+.4g} {cert.units.get(family, '')}" if family in bounds
                  else "-")
         if family in dense.worst:
             comp, t = dense.where[family]
-            worst, where = f"{dense.worst[family]:+.4g} {UNITS.get(family, '')}", \
+            worst, where = f"{dense.worst[family]:+.4g} {value_units.get(family, '')}", \
                 f"{comp} ({t:.4f})"
         else:  # no term of the family is sampled (none holds a window sample)
             worst, where = "-", "-"
@@ -541,7 +542,7 @@ def verify(
         family, term, comp, t, excess = bad
         count = sum(dense.violations.values())
         _out.print(f"dense samples past a limit: {count}; worst {comp} of {term} at t = "
-                   f"{t:.6g} s, by {excess:.4g} {UNITS.get(family, '')}".rstrip())
+                   f"{t:.6g} s, by {excess:.4g} {value_units.get(family, '')}".rstrip())
     for line in check.versions:
         _out.print(f"{'accepted' if accept_versions else 'another version'}: {line}"
                    + ("" if accept_versions else " (--accept-versions accepts it)"))

@@ -322,6 +322,7 @@ class Verification:
     task: str = ""  # where the terms came from
     contract: str | None = None  # the first contract field the task does not give
     versions: tuple[str, ...] = ()  # terms whose installed distribution is another version
+    units: dict[str, str] = field(default_factory=dict)  # family -> unit of its values
     accept_versions: bool = False  # versions were accepted explicitly
 
     @property
@@ -444,7 +445,8 @@ def verify(path: str | Path, backend: str = "taylor", samples: int = 100_000,
     bounds = limit_terms(problem)
     engine = cls(problem, problem.task.backend.options)
     done = dict(terms=terms, limits=disagree, task=source, contract=contract,
-                versions=versions, accept_versions=accept_versions)
+                versions=versions, accept_versions=accept_versions,
+                units={t.family: t.unit for t in problem.inequalities})
     if motion.doc["kind"] == "box":
         dur = problem.task.duration
         x_lo, x_hi = box_bounds(motion.doc, decision, str(path), (dur.min, dur.max))

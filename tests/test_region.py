@@ -130,3 +130,15 @@ def test_region_enclosures_hold_sampled_values(regions, a, width, seed, radius) 
         g = np.asarray(problem.certificate_function[0].map(len(s))(z)).T
         assert np.all(g <= enc.upper[0]), (g.max(axis=0), enc.upper[0])
         assert np.all(g >= enc.lower[0]), (g.min(axis=0), enc.lower[0])
+
+
+def test_certificates_carry_each_familys_unit(kick_plan, regions) -> None:
+    """Every family's bound has its unit (a plugin's or a new term's too), the ZMP's rows in
+    N m and N (moments and the normal force), not the term's m."""
+    problem, backend, x = regions
+    cert = certify(problem, x, x, backend)
+    assert cert.units == {"position": "rad", "velocity": "rad/s", "region": "m"}
+    assert cert.as_dict()["units"] == cert.units
+    kick = kick_plan.result.problem
+    units = kick.certificate_function[1].family_units(kick.linear)
+    assert units["zmp"] == "N m" and units["contact"] == "N" and units["torque"] == "N m"

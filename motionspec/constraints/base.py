@@ -157,6 +157,7 @@ class CertificateRows:
     component: tuple[int, ...]
     scale: tuple[float, ...]
     families: tuple[str, ...] | None = None  # default: the term's family for every row
+    units: tuple[str, ...] | None = None  # default: the term's unit for every row
 
 
 class Term:

@@ -74,4 +74,4 @@ class Zmp(Inequality):
             scale += [weight, weight]
         families = ("contact",) + ("zmp",) * (len(g) - 1)
         return CertificateRows(ca.vertcat(*g), tuple(labels), tuple(comp), tuple(scale),
-                               families)
+                               families, ("N",) + ("N m",) * (len(g) - 1))

@@ -101,7 +101,7 @@ def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
     duration = z[3 * n]
     state = State(problem.dynamics, z[:n], z[n:2 * n] / duration,
                   z[2 * n:3 * n] / duration**2)
-    g, labels, fams, comp, scale, windows = [], [], [], [], [], []
+    g, labels, fams, comp, scale, windows, units = [], [], [], [], [], [], []
     offset = 0
     for term in problem.pointwise:
         rows = term.certificate_rows(state)
@@ -111,11 +111,12 @@ def certificate_function(problem) -> tuple[ca.Function, CertificateMeta]:
         comp += [offset + c for c in rows.component]
         scale += rows.scale
         windows += [term.window] * len(rows.labels)
+        units += list(rows.units or (term.unit,) * len(rows.labels))
         offset += len(term.components)
     fun = ca.Function("certificate", [z], [ca.cse(ca.vertcat(*g)) if g else ca.SX(0, 1)],
                       ["z"], ["g"])
     return fun, CertificateMeta(tuple(labels), tuple(fams), tuple(comp), tuple(scale),
-                                tuple(windows))
+                                tuple(windows), tuple(units))
 
 
 def lift_matrix(problem: Problem, s: float) -> np.ndarray:
