@@ -40,6 +40,6 @@ inequalities:
               [4.25 cm, -2.5 cm, 0], [8.5 cm, -2.5 cm, 0], [-8.5 cm, 2.5 cm, 0],
               [-4.25 cm, 2.5 cm, 0], [0, 2.5 cm, 0], [4.25 cm, 2.5 cm, 0],
               [8.5 cm, 2.5 cm, 0]]}
-  - {name: workspace, type: frame_inside, frame: left_sole, box: {x: [-16 cm, 16 cm]}}
+  - {name: workspace, type: frame_inside, frame: left_sole, box: {x: [-15.05 cm, 15.05 cm]}}
 backend: {name: taylor, points: 50, intervals: 100}
 solver: {max_iter: 500, tol: 1.0e-8}

@@ -219,3 +219,13 @@ def test_show_draws_the_binding_rows(planned, tmp_path) -> None:
     assert any(lb.startswith("tau[R_LAA_R_LFE_joint]") for lb in labels), labels
     assert any(lb.startswith("zmp.y") for lb in labels), labels
     assert max(float(d.max()) for _, d, _, _ in rows) > 0
+
+
+def test_the_binding_figure_draws_every_pointwise_term() -> None:
+    """Not only torque and ZMP: the step's clearance rows (its own terms, in their unit and
+    window) come out of the binding rows when they are the closest to their limits."""
+    from motionspec.show.figures import _binding_rows, load
+
+    rows = _binding_rows(load(ROOT / "tests" / "data" / "sim" / "hoap3_step_plan.json"))
+    labels = [label for label, *_ in rows]
+    assert any(lb.startswith("L_SOLE.z[") and lb.endswith("(m)") for lb in labels), labels

@@ -355,10 +355,33 @@ BINDING_SAMPLES = 4001  # instants for the binding-rows figure: finer than any p
 BINDING_NEAR = 0.01  # a row "binds" when it comes within this fraction of its span
 
 
+def _term_rows(data: ShowData, s: np.ndarray) -> list[tuple[str, np.ndarray, float, float]]:
+    """(label, values, lower, upper) of the pointwise components of every term of the
+    result's task other than torque and ZMP (clearances, regions, plugins: through the
+    task's own terms), each active in its window only."""
+    from motionspec.evaluate import state_values
+    from motionspec.verify import decision_of, problem_of
+
+    problem, _ = problem_of(data.doc, data.path)
+    values = state_values(problem, decision_of(data.motion, str(data.path)).x, s)
+    rows = []
+    for term in problem.pointwise:
+        if term.family in ("torque", "zmp"):
+            continue
+        v = values[term.label]
+        active = term.active(s)
+        for c, name in enumerate(term.components):
+            col = np.where(active, v[:, c], np.nan)
+            rows.append((f"{name} ({term.unit})", col, term.lower[c], term.upper[c]))
+    return rows
+
+
 def _binding_rows(data: ShowData) -> list[tuple[str, np.ndarray, float, float]]:
-    """(label, value - nearest limit on BINDING_SAMPLES instants, limit, span) of the torque
-    and ZMP components that come within BINDING_NEAR of their span to a limit (else the
-    three closest), closest first, at most six."""
+    """(label, value - nearest limit on BINDING_SAMPLES instants, limit, span) of the
+    pointwise components (torque and ZMP from the motion's own dynamics, every other term
+    of the task through its terms) that come within BINDING_NEAR of their span to a limit
+    (else the three closest), closest first, at most six. A one-sided bound's span is its
+    magnitude (at least 1 unit)."""
     s = np.linspace(0.0, 1.0, BINDING_SAMPLES)
     tau, _, zmp = data.motion.dynamics_at(s)
     limits = data.doc["limits"]
@@ -368,20 +391,25 @@ def _binding_rows(data: ShowData) -> list[tuple[str, np.ndarray, float, float]]:
             rows.append((f"tau[{joint}] (N m)", tau[j], *limits["torque"][joint]))
     for k, axis in enumerate(("x", "y")):
         rows.append((f"zmp.{axis} (m)", zmp[k], *limits["zmp"][axis]))
+    rows += _term_rows(data, s)
     out = []
     for label, v, lo, hi in rows:
         # The distance to the nearer limit, as value - limit (> 0: past it).
-        upper_side = np.max(v - hi) >= np.max(lo - v)
+        with np.errstate(invalid="ignore"):
+            upper_side = np.nanmax(v - hi) >= np.nanmax(lo - v)
         d = v - hi if upper_side else lo - v
-        out.append((float(np.max(d)) / (hi - lo), label, d, hi if upper_side else lo, hi - lo))
+        limit = hi if upper_side else lo
+        span = hi - lo if np.isfinite(hi - lo) else max(abs(limit), 1.0)
+        out.append((float(np.nanmax(d)) / span, label, d, limit, span))
     out.sort(key=lambda r: -r[0])
     near = [r for r in out if r[0] > -BINDING_NEAR] or out[:3]
     return [(label, d, limit, span) for _, label, d, limit, span in near[:6]]
 
 
 def fig_binding(data: ShowData) -> Figure:
-    """The binding torque and ZMP rows: value - limit over t on a dense grid, zoomed on the
-    limit, with the plan's grid instants marked (a grid plan meets its limits there only)."""
+    """The binding rows (torque, ZMP, every other pointwise term of the task): value - limit
+    over t on a dense grid, zoomed on the limit, with the plan's grid instants marked (a grid
+    plan meets its limits there only)."""
     rows = _binding_rows(data)
     fig, axes = plt.subplots(len(rows), 1, figsize=(8, 1.9 * len(rows) + 0.8), sharex=True,
                              squeeze=False)
@@ -392,10 +420,10 @@ def fig_binding(data: ShowData) -> Figure:
         ax.plot(grid * data.motion.duration, np.interp(grid, t / data.motion.duration, d),
                 "o", ms=3, color="C1", label="grid instants")
         ax.axhline(0.0, color="C3", ls="--", lw=1)
-        top = max(float(d.max()), 0.0)
+        top = max(float(np.nanmax(d)), 0.0)  # nan: outside the term's window
         ax.set_ylim(-max(0.02 * span, 4 * top), max(2 * top, 0.002 * span))
         ax.set_ylabel("value - limit", fontsize=8)
-        ax.set_title(f"{label}: limit {limit:+.4g}, largest value - limit {d.max():+.3g}",
+        ax.set_title(f"{label}: limit {limit:+.4g}, largest value - limit {np.nanmax(d):+.3g}",
                      fontsize=9)
     axes[0, 0].legend(fontsize=7, loc="lower right")
     axes[-1, 0].set_xlabel("t (s)")
