@@ -10,7 +10,11 @@ file, so a widened box is re-proven as widened, and fails.
 A replay that succeeded is remembered in the cache folder under a SHA-256 of the box
 document, the problem's enclosure graph and hull rows, the backend and the motionspec
 version: opening the same box again costs a hash, and the millisecond solve path stays
-as it is. Any change of the file, the task, the robot or the URDF changes the key.
+as it is. Any change of the file, the task, the robot or the URDF changes the key. The
+marker is signed with this user's key for its name (:mod:`motionspec.cache`): anyone can
+compute the name of a widened box's marker, but not its signature, so a marker written by
+hand, copied under another name or from another user's cache is no proof and the box is
+replayed. ``motionspec verify`` never reads markers: it always replays.
 """
 
 from __future__ import annotations
@@ -24,10 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from motionspec import __version__, registry
+from motionspec import __version__, cache, registry
 from motionspec.certify import Partition, replay
 from motionspec.errors import NotCertifiedError, Origin
-from motionspec.sip.kernels import cache_dir
 from motionspec.sip.problem import Problem
 
 
@@ -79,14 +82,15 @@ def recheck_box(problem: Problem, doc: dict[str, Any], x_lo: np.ndarray, x_hi: n
     if not (dur.min <= x_lo[0] and x_hi[0] <= dur.max):
         raise _refuse(where, "inflate.parameters", "the duration leaves the task's bounds")
     key = _key(problem, doc, name)
-    marker = cache_dir() / "rechecks" / f"{key}.json"
-    if use_cache and marker.is_file():
+    marker = cache.cache_dir() / "rechecks" / f"{key}.json"
+    signed = cache.read(marker) if use_cache else None
+    if signed is not None:
         try:
-            seen = json.loads(marker.read_text())
+            seen = json.loads(signed)
             return Recheck(name, int(seen["pieces"]), float(seen["seconds"]), True,
                            float(seen["largest_bound"]))
-        except (OSError, ValueError, KeyError, TypeError):
-            pass  # an unreadable marker is no proof: replay
+        except (ValueError, KeyError, TypeError):
+            pass  # a malformed marker is no proof: replay
     try:
         tree = Partition.from_dict(cert_doc["tree"])
         cert = replay(problem, x_lo, x_hi, backends.get(name)(problem,
@@ -107,10 +111,7 @@ def recheck_box(problem: Problem, doc: dict[str, Any], x_lo: np.ndarray, x_hi: n
 
 def _remember(marker: Path, result: Recheck) -> None:
     """Best effort: a cache that cannot be written only costs a replay next time."""
-    from motionspec.errors import SpecError
-    from motionspec.result import atomic_write_text
-
     text = json.dumps({"pieces": result.pieces, "seconds": result.seconds,
                        "largest_bound": result.largest_bound})
-    with contextlib.suppress(SpecError):
-        atomic_write_text(marker, text, "re-check cache entry")
+    with contextlib.suppress(OSError):
+        cache.store(text.encode(), marker)

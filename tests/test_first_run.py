@@ -21,9 +21,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from motionspec import cache
 from motionspec.sip import kernels
 
-needs_cc = pytest.mark.skipif(kernels._compiler() is None, reason="no C compiler")
+needs_cc = pytest.mark.skipif(cache.compiler() is None, reason="no C compiler")
 Z = [0.3, 2.0, 1.5, -1.0]
 KICK = Path(__file__).resolve().parents[1] / "tasks" / "hoap3_kick.yaml"
 
@@ -36,7 +37,7 @@ def _tiny() -> ca.Function:
 def _wait_for_library(folder: Path, seconds: float = 120.0) -> Path:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
-        libs = [p for p in folder.glob("kernels_*.so") if kernels._intact(p)]
+        libs = [p for p in folder.glob("kernels_*.so") if cache.intact(p)]
         building = list(folder.glob("*.building"))
         if libs and not building:
             return libs[0]
@@ -61,7 +62,7 @@ def test_a_first_run_is_interpreted_and_the_next_loads_the_library(monkeypatch,
     assert len(said) == 1 and "in the background" in said[0] and " s " in said[0]
     library = _wait_for_library(tmp_path)
     # The claim and the staging folder are gone: only the library and its digest remain.
-    assert sorted(p.name for p in tmp_path.iterdir()) == [library.name, library.name + ".sha256"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [library.name, library.name + ".sig"]
     second = kernels.build_kernels(_tiny(), background=True)
     assert second.compiled and second.cached and second.background is None
     for a, b in zip(_evaluate(first), _evaluate(second), strict=True):
@@ -123,8 +124,8 @@ def test_a_cold_plan_solves_interpreted_to_the_same_motion(kick_plan, tmp_path,
     import motionspec.plan as plan_module
     from motionspec.cli import app
 
-    cache = tmp_path / "cache"
-    monkeypatch.setenv("MOTIONSPEC_CACHE", str(cache))
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("MOTIONSPEC_CACHE", str(folder))
     captured = []
     original = plan_module.plan
     monkeypatch.setattr(plan_module, "plan",
@@ -138,8 +139,8 @@ def test_a_cold_plan_solves_interpreted_to_the_same_motion(kick_plan, tmp_path,
         doc = json.loads(out.read_text(encoding="utf-8"))
         assert doc["solver"]["compiled"] is False
         # Claimed while it compiles (or, on a fast machine, already published).
-        assert pid is not None and (list(cache.glob("*.building"))
-                                    or any(kernels._intact(p) for p in cache.glob("*.so")))
+        assert pid is not None and (list(folder.glob("*.building"))
+                                    or any(cache.intact(p) for p in folder.glob("*.so")))
         np.testing.assert_allclose(doc["decision"]["x"], kick_plan.doc["decision"]["x"],
                                    rtol=1e-5, atol=1e-6)
     finally:

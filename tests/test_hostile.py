@@ -29,6 +29,7 @@ import yaml
 from conftest import KICK, URDF
 from typer.testing import CliRunner
 
+from motionspec import cache
 from motionspec.cli import app
 from motionspec.errors import SolveError
 from motionspec.sip import kernels
@@ -518,7 +519,7 @@ def _cache(monkeypatch, folder: Path) -> None:
     monkeypatch.setenv("MOTIONSPEC_CACHE", str(folder))
 
 
-needs_cc = pytest.mark.skipif(kernels._compiler() is None, reason="no C compiler")
+needs_cc = pytest.mark.skipif(cache.compiler() is None, reason="no C compiler")
 
 
 def _library(folder: Path) -> Path:
@@ -564,7 +565,7 @@ def _build_elsewhere(cache: Path) -> tuple[bool, bool]:
 def test_a_damaged_library_is_rebuilt_not_loaded(tmp_path, damage) -> None:
     assert _build_elsewhere(tmp_path) == (True, False)
     lib = _library(tmp_path)
-    digest = lib.with_name(lib.name + ".sha256")
+    digest = cache.signature_file(lib)
     assert digest.read_text().split()[0] == str(lib.stat().st_size)
     good = lib.read_bytes()
     if damage == "truncated":
@@ -576,7 +577,7 @@ def test_a_damaged_library_is_rebuilt_not_loaded(tmp_path, damage) -> None:
     else:
         digest.write_text(f"{len(good)} {'0' * 64}\n")
     assert _build_elsewhere(tmp_path) == (True, False)
-    assert kernels._intact(lib)
+    assert cache.intact(lib)
     assert _build_elsewhere(tmp_path) == (True, True)
     assert sorted(p.name for p in tmp_path.iterdir()) == [lib.name, digest.name]
 
@@ -602,7 +603,7 @@ def test_an_unusable_cache_warns_once_and_runs_interpreted(monkeypatch, tmp_path
         k = kernels.build_kernels(_tiny())
     assert not k.compiled
     _works(k)
-    assert [w.category for w in caught] == [kernels.CacheWarning]
+    assert [w.category for w in caught] == [cache.CacheWarning]
     assert "\n" not in str(caught[0].message) and "MOTIONSPEC_CACHE" in str(caught[0].message)
     assert listing(tmp_path) == before
     assert time.perf_counter() - start < 30  # no compilation was attempted
@@ -623,8 +624,9 @@ def test_concurrent_first_runs_share_the_cache_safely(tmp_path) -> None:
         compiled, _, value = out.split()
         assert compiled == "True" and float(value) == pytest.approx(math.sin(0.3) * 2.0)
     lib = _library(tmp_path)
-    assert kernels._intact(lib)
-    assert sorted(p.name for p in tmp_path.iterdir()) == [lib.name, lib.name + ".sha256"]
+    assert cache.intact(lib)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [lib.name,
+                                                          cache.signature_file(lib).name]
 
 
 def test_plan_with_an_unwritable_cache_warns_in_one_line(tmp_path) -> None:

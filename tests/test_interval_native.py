@@ -25,10 +25,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, reject, settings
 from hypothesis import strategies as st
 from mpmath.ctx_mp import MPContext
 
+from motionspec import cache
 from motionspec.interval import IntervalFunction, native
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -208,8 +209,21 @@ _UNARY_CODES = {ca.OP_NEG, ca.OP_SQ, ca.OP_TWICE, ca.OP_SIN, ca.OP_COS, ca.OP_EX
                 ca.OP_SQRT, ca.OP_ASSIGN, ca.OP_INV, ca.OP_FABS, ca.OP_LOG, ca.OP_TAN}
 
 
+# Operations whose mpmath evaluation costs memory or time growing with the argument's
+# magnitude (argument reduction, cosh/sinh's exp(-2x) test builds a 2**mag integer).
+_MAG_BOUNDED = {ca.OP_SIN, ca.OP_COS, ca.OP_TAN, ca.OP_EXP, ca.OP_TANH}
+#: Beyond 2**this the oracle gives up (the engine's floats overflowed long before: 2**1024).
+_MAX_MAG = 1 << 16
+
+
+class OracleGaveUp(Exception):
+    """The mpmath oracle cannot evaluate this point: no verdict, neither pass nor fail."""
+
+
 def mp_tape(f: ca.Function, args: list[np.ndarray]) -> list[list[Any]]:
-    """Every output nonzero of ``f`` at one point (per input, its nonzeros), in mpmath."""
+    """Every output nonzero of ``f`` at one point (per input, its nonzeros), in mpmath;
+    :class:`OracleGaveUp` where mpmath cannot (a chain of products reaches 2**(2**60),
+    whose cosh raises OverflowError inside mpmath, or would allocate gigabytes first)."""
     work: dict[int, Any] = {}
     outs: list[list[Any]] = [[None] * f.nnz_out(i) for i in range(f.n_out())]
     for k in range(f.n_instructions()):
@@ -222,8 +236,14 @@ def mp_tape(f: ca.Function, args: list[np.ndarray]) -> list[list[Any]]:
         elif op == ca.OP_OUTPUT:
             outs[res[0]][res[1]] = work[ins[0]]
         else:
-            operands = ins[:1] if op in _UNARY_CODES else ins[:2]
-            work[res[0]] = _MP_OPS[op](*(work[i] for i in operands))
+            operands = [work[i] for i in (ins[:1] if op in _UNARY_CODES else ins[:2])]
+            if op in _MAG_BOUNDED and any(mp.isfinite(a) and a != 0 and mp.mag(a) > _MAX_MAG
+                                          for a in operands):
+                raise OracleGaveUp(f"{_MP_OPS[op]} of a number above 2**{_MAX_MAG}")
+            try:
+                work[res[0]] = _MP_OPS[op](*operands)
+            except (OverflowError, MemoryError) as exc:
+                raise OracleGaveUp(str(exc)) from None
     return outs
 
 
@@ -252,6 +272,8 @@ def check_tape(fast: IntervalFunction, slow: IntervalFunction, lo: list[np.ndarr
             exact = mp_tape(f, point)
         except ZeroDivisionError:  # a point where the function is undefined
             continue
+        except OracleGaveUp:
+            reject()  # no verdict on this example: not a pass of the engine either
         floats = [np.asarray(v).ravel(order="F") for v in f.call(point)]
         for o, values in enumerate(exact):
             for nz, v in enumerate(values):
@@ -315,8 +337,19 @@ def graphs(draw: st.DrawFn) -> ca.Function:
     return ca.Function("g", [x], [ca.cse(ca.vertcat(*nodes[-4:]))])
 
 
+def _tower(n: int = 70) -> ca.Function:
+    """tanh and sin of x0**(2**n): the kind of graph whose mpmath value overflowed
+    mpmath's own cosh (a 2**(2**60) argument) and failed the test by chance (issue 24)."""
+    x = ca.SX.sym("x", 3)
+    e = x[0]
+    for _ in range(n):
+        e = e * e
+    return ca.Function("g", [x], [ca.vertcat(ca.tanh(e), ca.sin(e * x[1]), x[2])])
+
+
 @settings(max_examples=15, deadline=None)
 @given(f=graphs(), seed=st.integers(0, 2**32 - 1))
+@example(f=_tower(), seed=60)  # the oracle gives up: rejected, neither a pass nor a failure
 def test_random_graphs(f: ca.Function, seed: int) -> None:
     fast, slow = IntervalFunction(f), IntervalFunction(f, engine="numpy")
     lo, hi = random_boxes(seed, 40, 3)
@@ -407,10 +440,10 @@ def test_corrupt_cache_is_rebuilt_and_concurrent_first_uses(tmp_path: Path) -> N
     assert all(p.returncode == 0 for p in procs)
     assert all('"engine": "native", "ok": true' in o for o in outs)
     (lib,) = (tmp_path / "cache" / "motionspec").glob("interval_vm_*.so")
-    assert (lib.parent / (lib.name + ".sha256")).is_file()
+    assert cache.signature_file(lib).is_file()
     lib.write_bytes(lib.read_bytes()[:1000])  # truncated: mapping it would crash
     assert _run({}, tmp_path) == {"engine": "native", "ok": True, "strict": "ran"}
-    sidecar = (lib.parent / (lib.name + ".sha256")).read_text().split()
+    sidecar = cache.signature_file(lib).read_text().split()
     assert int(sidecar[0]) == lib.stat().st_size > 1000
 
 

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from motionspec import cache
 from motionspec.interval import IntervalFunction, native
 from motionspec.interval.tape import _entry_key
 
@@ -90,7 +91,7 @@ def test_keys_separate_functions(tmp_path: Path) -> None:
 def test_damaged_entry_is_rebuilt(tmp_path: Path, damage: str) -> None:
     IntervalFunction.cached("k", _function, folder=tmp_path)
     path = _entry(tmp_path, "k")
-    digest = path.with_name(path.name + ".sha256")
+    digest = cache.signature_file(path)
     data = bytearray(path.read_bytes())
     if damage == "flip":
         data[len(data) // 2] ^= 0x01
@@ -120,8 +121,6 @@ def test_malformed_entry_with_valid_checksum_is_rebuilt(tmp_path: Path, field: s
     foreign writer) is refused by the structural checks, not run."""
     import io
 
-    from motionspec.sip.kernels import _fingerprint
-
     fun = IntervalFunction.cached("k", _function, folder=tmp_path)
     path = _entry(tmp_path, "k")
     with np.load(path, allow_pickle=False) as npz:
@@ -143,7 +142,7 @@ def test_malformed_entry_with_valid_checksum_is_rebuilt(tmp_path: Path, field: s
     np.savez(out, **arrays)
     data = out.getvalue()
     path.write_bytes(data)
-    path.with_name(path.name + ".sha256").write_text(f"{_fingerprint(data)}\n")
+    cache.store(data, path)  # signed with this user's key: only the structure checks remain
     assert IntervalFunction.cached("k", _function, folder=tmp_path)._compiled
 
 

@@ -31,8 +31,9 @@ Why sound
   :func:`build_program` return None: that tape runs on the numpy engine. So does every tape
   when there is no compiler, the compile fails, or the cached library is not intact.
 * The library is keyed by a hash of the source, the flags and the compiler, published
-  atomically with a SHA-256 sidecar (``motionspec.sip.kernels``), and checked before it is
-  loaded; concurrent first uses each compile privately and publish whole files.
+  atomically and signed (:mod:`motionspec.cache`), and checked before a private copy of
+  the checked bytes is loaded; concurrent first uses each compile privately and publish
+  whole files.
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ import hashlib
 import math
 import os
 import platform
-import shutil
 import subprocess
 import tempfile
 import threading
@@ -55,8 +55,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from motionspec import cache
 from motionspec.interval import arith
-from motionspec.sip.kernels import _intact, _store, cache_dir
 
 __all__ = ["CFLAGS", "NativeEngine", "Program", "build_program", "library", "valid_program"]
 
@@ -91,10 +91,6 @@ _K = np.array([arith._INV_2PI, arith._INV_PI, arith._HALF_PI_HI, arith._PI_HI])
 _i64, _ptr = ctypes.c_int64, ctypes.c_void_p
 _ARGTYPES = [_i64, _ptr, _ptr, _i64, _ptr, _ptr, _ptr, _i64, _ptr, _ptr, _ptr, _ptr, _ptr,
              _ptr, _ptr, _i64, _i64, _i64, _i64, _ptr, _ptr, _ptr]
-
-
-def _compiler() -> str | None:
-    return shutil.which(os.environ.get("CC", "cc"))
 
 
 def _build(source: bytes, compiler: str, folder: Path) -> Path | None:
@@ -133,10 +129,11 @@ def library() -> ctypes.CDLL | None:
     """The compiled VM, from the cache or built now (well under a second); None when there
     is no compiler or the build fails (callers then use the numpy engine).
 
-    Cached per process; on disk under ``motionspec.sip.kernels.cache_dir()``, keyed by the
-    source, flags, compiler and machine.
+    Cached per process; on disk under :func:`motionspec.cache.cache_dir`, keyed by the
+    source, flags, compiler and machine, signed, and loaded from a private copy of the
+    bytes checked (:func:`motionspec.cache.load_library`).
     """
-    compiler = _compiler()
+    compiler = cache.compiler()
     if compiler is None:
         return None
     try:
@@ -146,23 +143,25 @@ def library() -> ctypes.CDLL | None:
     key = hashlib.sha256(
         b"\0".join([source, " ".join(CFLAGS).encode(), compiler.encode(),
                     platform.machine().encode()])).hexdigest()[:24]
-    target = cache_dir() / f"interval_vm_{key}.so"
-    if _intact(target) and (lib := _open(target)) is not None:
+    target = cache.cache_dir() / f"interval_vm_{key}.so"
+    if (lib := cache.load_library(target, _open)) is not None:
         return lib
     with tempfile.TemporaryDirectory(prefix="motionspec-ivm-") as tmp:
         built = _build(source, compiler, Path(tmp))
         if built is None:
             return None
-        # Loaded from the private build (the mapping outlives the folder): a concurrent
-        # process replacing the cached file cannot affect it.
-        lib = _open(built)
-        if lib is not None:
-            # Best effort: an unwritable cache only means compiling again next process.
-            with contextlib.suppress(OSError):
-                target.parent.mkdir(parents=True, exist_ok=True)
-                data = built.read_bytes()
-                _store(data, target)
-        return lib
+        try:
+            data = built.read_bytes()
+        except OSError:
+            return None
+    # Loaded from a private copy of this build: a concurrent process replacing the cached
+    # file cannot affect it.
+    lib = cache.open_private(data, target.name, _open)
+    if lib is not None:
+        # Best effort: an unwritable cache only means compiling again next process.
+        with contextlib.suppress(OSError):
+            cache.store(data, target)
+    return lib
 
 
 class Program(NamedTuple):

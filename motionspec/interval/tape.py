@@ -83,10 +83,9 @@ import casadi
 import numpy as np
 import numpy.typing as npt
 
-from motionspec import __version__
+from motionspec import __version__, cache
 from motionspec.interval import arith, native
 from motionspec.interval.arith import Array, Interval
-from motionspec.sip.kernels import _read_intact, _store, cache_dir
 
 __all__ = ["Bounds", "IntervalFunction", "TraceStep", "op_name", "supported_operations"]
 
@@ -368,9 +367,11 @@ class IntervalFunction:
         tape format, the motionspec and CasADi versions and the source of the compiler
         modules. What is stored is what :func:`native.build_program` made of ``build()``
         (the VM program, the input/output layout, the serialized function); a loaded tape
-        runs exactly that program. Entries are published atomically with a size + SHA-256
-        sidecar and checked, then checked for structure, before use: a missing, truncated,
-        corrupt or malformed entry is rebuilt, never trusted. An unwritable cache only
+        runs exactly that program. Entries are published atomically and signed with this
+        user's key for their name (:mod:`motionspec.cache`), and checked, then checked for
+        structure, before use: a missing, truncated, corrupt or malformed entry, one copied
+        under another key (another graph's tape) and one signed with another user's key are
+        rebuilt, never trusted. An unwritable cache only
         means building in memory. Tapes the VM cannot run are not cached (the numpy engine
         needs the whole compilation anyway). The numpy engine, :meth:`trace` and
         :attr:`function` compile or deserialize on first use.
@@ -378,10 +379,10 @@ class IntervalFunction:
         Args:
             key: hex digest naming the graph of ``build()`` (file name safe).
             build: the SX function, called only on a cache miss.
-            folder: cache folder (default ``motionspec.sip.kernels.cache_dir() / "tapes"``).
+            folder: cache folder (default ``motionspec.cache.cache_dir() / "tapes"``).
             threads: as for the constructor.
         """
-        path = (folder if folder is not None else cache_dir() / "tapes") / (
+        path = (folder if folder is not None else cache.cache_dir() / "tapes") / (
             f"{_entry_key(key)}.npz")
         loaded = cls._load(path, threads)
         if loaded is not None:
@@ -390,9 +391,7 @@ class IntervalFunction:
         if fun._native is not None:
             # Best effort: an unwritable cache only means building again next process.
             with contextlib.suppress(OSError):
-                path.parent.mkdir(parents=True, exist_ok=True)
-                data = fun._entry()
-                _store(data, path)
+                cache.store(fun._entry(), path)
         return fun
 
     def _entry(self) -> bytes:
@@ -424,7 +423,7 @@ class IntervalFunction:
     @classmethod
     def _load(cls, path: Path, threads: int | None) -> IntervalFunction | None:
         """The tape stored at ``path`` if it is intact and well formed, else None."""
-        data = _read_intact(path)
+        data = cache.read(path)
         if data is None:
             return None
         try:

@@ -10,22 +10,19 @@ code generation and the compiler. Without a compiler the same functions run inte
 
 The first run of a task need not wait for the compiler (a minute or more for a large task,
 against a few seconds for the whole plan once compiled): with ``background=True`` a cache
-miss starts a detached process that compiles the library into the cache (atomically, as
-below) while this run solves with the interpreted kernels, which give the same X; the next
-run loads the library. The background process ends by itself within :data:`COMPILE_SECONDS`.
+miss starts a detached process that compiles the library into the cache (atomically and
+signed: :mod:`motionspec.cache`) while this run solves with the interpreted kernels, which
+give the same X; the next run loads the library. The background process ends by itself
+within :data:`COMPILE_SECONDS`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -34,7 +31,13 @@ from pathlib import Path
 
 import casadi as ca
 
+from motionspec import cache
+from motionspec.cache import CacheWarning, cache_dir
 from motionspec.errors import SolveError
+
+# cache_dir and CacheWarning live in motionspec.cache; re-exported for existing callers.
+__all__ = ["NAMES", "CacheWarning", "Kernels", "build_kernels", "cache_dir", "cached_value",
+           "estimate_seconds"]
 
 NAMES = ("pointwise", "pointwise_jac", "pointwise_grad", "pointwise_hess")
 CFLAGS = ("-O1", "-fPIC", "-shared")
@@ -66,15 +69,6 @@ class Kernels:
     background: int | None = None
 
 
-def cache_dir() -> Path:
-    """Where compiled kernels are kept: ``$MOTIONSPEC_CACHE`` or the XDG cache folder."""
-    env = os.environ.get("MOTIONSPEC_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "motionspec"
-
-
 def _derivatives(value: ca.Function, cse: bool = True
                  ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """Jacobian, cost gradient and Hessian of ``value``.
@@ -97,10 +91,6 @@ def _derivatives(value: ca.Function, cse: bool = True
 def estimate_seconds(functions: tuple[ca.Function, ...]) -> float:
     """Roughly how long generating and compiling ``functions`` takes on one idle core."""
     return sum(f.n_instructions() for f in functions) / INSTRUCTIONS_PER_SECOND
-
-
-def _compiler() -> str | None:
-    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
 def _key(value: ca.Function) -> str:
@@ -128,89 +118,18 @@ def cached_value(value: ca.Function) -> ca.Function | None:
     Sampling a motion at hundreds of instants (margins, the weights of a box) runs the same
     C as the NLP, about 5x faster than CasADi's interpreter and with the same values.
     """
-    value = _named(value)
-    library = _library(cache_dir(), value)
-    if not _intact(library):
-        return None
-    try:
-        return _load(library)[0]
-    except RuntimeError:
-        return None
+    loaded = _load(_library(cache.cache_dir(), _named(value)))
+    return None if loaded is None else loaded[0]
 
 
-def _load(library: Path) -> tuple[ca.Function, ...]:
-    return tuple(ca.external(name, str(library)) for name in NAMES)
+def _load(library: Path) -> tuple[ca.Function, ...] | None:
+    """The four functions of a signed library (from a private copy of the checked bytes:
+    :func:`motionspec.cache.load_library`), or None."""
+    return cache.load_library(library, _external)
 
 
-class CacheWarning(UserWarning):
-    """The kernel cache cannot be used; the kernels run interpreted (slower, same results)."""
-
-
-def _digest_file(library: Path) -> Path:
-    return library.with_name(library.name + ".sha256")
-
-
-def _fingerprint(data: bytes) -> str:
-    """``"<size> <sha256>"`` of a library's bytes, as written beside it."""
-    return f"{len(data)} {hashlib.sha256(data).hexdigest()}"
-
-
-def _intact(library: Path) -> bool:
-    """Whether ``library`` is a regular file whose size and hash are the ones recorded.
-
-    A truncated library would be mapped by dlopen and kill the process with SIGBUS on first
-    use, and an empty one makes CasADi raise: neither may reach :func:`ca.external`.
-    """
-    return _read_intact(library) is not None
-
-
-def _read_intact(path: Path) -> bytes | None:
-    """The bytes of ``path`` if it is a regular file whose size and hash are the ones
-    recorded beside it, else None: the bytes checked are the bytes returned, so a caller
-    that parses them cannot see a concurrent writer's file."""
-    try:
-        if not path.is_file():
-            return None
-        recorded = _digest_file(path).read_text(encoding="ascii").split()
-        if len(recorded) != 2 or recorded[0] != str(path.stat().st_size):
-            return None  # cheap check first: no hashing of a file of the wrong size
-        data = path.read_bytes()
-        return data if _fingerprint(data).split() == recorded else None
-    except (OSError, UnicodeDecodeError):
-        return None
-
-
-def _writable(folder: Path) -> str | None:
-    """None when files can be created in ``folder`` (made if missing), else why not.
-
-    Probed by creating a file, not with os.access: root passes every access check, and a
-    read-only mount is only seen by trying.
-    """
-    if folder.exists() and not folder.is_dir():
-        return "it is not a folder"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".probe.", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        return exc.strerror or str(exc)
-    return None
-
-
-def _publish(data: bytes, target: Path) -> None:
-    """Write ``data`` to ``target`` through a temporary file and a rename, so that a
-    concurrent reader sees either no file or all of it."""
-    fd, staging = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(staging, target)
-    except BaseException:
-        Path(staging).unlink(missing_ok=True)
-        raise
+def _external(path: str) -> tuple[ca.Function, ...]:
+    return tuple(ca.external(name, path) for name in NAMES)
 
 
 def _interpreted(value: ca.Function, start: float, why: str | None = None) -> Kernels:
@@ -229,30 +148,11 @@ def _compile(functions: tuple[ca.Function, ...], compiler: str, folder: Path, na
         gen.add(fun)
     source = Path(gen.generate(str(folder) + os.sep))
     built = folder / name
-    # Its own process group, killed whole on the way out (timeout, Ctrl-C, SIGALRM): killing
-    # only the driver would leave cc1 running, unbounded.
-    proc = subprocess.Popen([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
-                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, process_group=0)
-    try:
-        _, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return f"the compiler ran longer than {timeout:.0f} s"
-    finally:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-    if proc.returncode != 0:
-        return err[-300:]
+    code, err = cache.run_compiler([compiler, *CFLAGS, str(source), "-o", str(built), "-lm"],
+                                   timeout)
+    if code != 0:
+        return err
     return built.read_bytes()
-
-
-def _store(data: bytes, library: Path) -> None:
-    """Publish a library, then its digest: a reader that finds a library without a matching
-    digest rebuilds it rather than trusting it."""
-    _publish(data, library)
-    _publish(f"{_fingerprint(data)}\n".encode("ascii"), _digest_file(library))
 
 
 def _lock_file(library: Path) -> Path:
@@ -262,27 +162,12 @@ def _lock_file(library: Path) -> Path:
 def _take_lock(library: Path) -> bool:
     """Claim the background compile of ``library``; False when another run holds a claim
     younger than :data:`COMPILE_SECONDS` (it is compiling the same library now)."""
-    lock = _lock_file(library)
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:
-            try:
-                age = time.time() - lock.stat().st_mtime
-            except FileNotFoundError:
-                continue  # released meanwhile: try again
-            if age < COMPILE_SECONDS + 60.0:
-                return False
-            # Its process was killed before it could clean up: the claim and its staging
-            # folder are stale.
-            for staging in library.parent.glob(f".{library.stem}.*"):
-                if staging.is_dir():
-                    shutil.rmtree(staging, ignore_errors=True)
-            lock.unlink(missing_ok=True)
-            continue
-        os.close(fd)
-        return True
-    return False
+    def stale() -> None:  # its process was killed before it could clean up
+        for staging in library.parent.glob(f".{library.stem}.*"):
+            if staging.is_dir():
+                shutil.rmtree(staging, ignore_errors=True)
+
+    return cache.claim(_lock_file(library), COMPILE_SECONDS + 60.0, stale)
 
 
 def _start_background(value: ca.Function, library: Path) -> int | None:
@@ -297,65 +182,45 @@ def _start_background(value: ca.Function, library: Path) -> int | None:
         # the derivatives itself, exactly as a foreground build does, so that both give
         # the same library.
         value.save(str(staging / "value.casadi"))
-        # Its own session and no inherited descriptors: a terminal's Ctrl-C, a test runner
-        # or a pipe reader waiting for EOF never waits for it (it ends by itself).
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "motionspec.sip.kernels", str(staging), str(library)],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            close_fds=True, start_new_session=True)
     except (OSError, RuntimeError):
         lock.unlink(missing_ok=True)
         return None
-    # Reaped when it ends, so that a long-lived caller (a test session, the atlas) keeps no
-    # zombie; a daemon thread, which never holds this process's exit.
-    threading.Thread(target=proc.wait, name=f"reap-{proc.pid}", daemon=True).start()
-    return proc.pid
+    pid = cache.spawn_detached("motionspec.sip.kernels", [str(staging), str(library)])
+    if pid is None:
+        shutil.rmtree(staging, ignore_errors=True)
+        lock.unlink(missing_ok=True)
+    return pid
 
 
 def _background_main(staging: Path, library: Path) -> int:
     """The detached compile: derivatives, C, compiler, publish; always ends within
     :data:`COMPILE_SECONDS`, removing its staging folder and its claim."""
-    deadline = time.monotonic() + COMPILE_SECONDS
-    # Lowest priority (the compiler inherits it): the run that started it solves on the
-    # same cores, and the library only matters for the next run. Its own session is its
-    # own scheduler autogroup on Linux, where a process's nice value counts only inside
-    # its group: the group's nice is set too.
-    with contextlib.suppress(OSError):
-        os.nice(19)
-    with contextlib.suppress(OSError), open("/proc/self/autogroup", "w") as group:
-        group.write("19")
-
-    def _expire(_signum: int, _frame: object) -> None:
-        raise TimeoutError
-
-    signal.signal(signal.SIGALRM, _expire)
-    signal.signal(signal.SIGTERM, _expire)  # a kill cleans up too (compiler, claim, staging)
-    signal.alarm(int(COMPILE_SECONDS) + 30)  # a hang outside the compiler ends here too
-    try:
-        compiler = _compiler()
-        if compiler is None or _intact(library):
+    def work(deadline: float) -> int:
+        compiler = cache.compiler()
+        if compiler is None or cache.intact(library):
             return 0
         value = ca.Function.load(str(staging / "value.casadi"))
         built = _compile((value, *_derivatives(value)), compiler, staging, library.name,
                          timeout=max(1.0, deadline - time.monotonic()))
         if isinstance(built, str):
             return 1
-        _store(built, library)
+        cache.store(built, library)
         return 0
-    except (OSError, RuntimeError, TimeoutError):
-        return 1
-    finally:
-        signal.alarm(0)
+
+    def cleanup() -> None:
         shutil.rmtree(staging, ignore_errors=True)
         _lock_file(library).unlink(missing_ok=True)
+
+    return cache.detached_main(work, COMPILE_SECONDS, cleanup)
 
 
 def build_kernels(value: ca.Function, mode: str = "auto", background: bool = False,
                   progress: Callable[[str], None] | None = None) -> Kernels:
     """The kernels of ``value``: compiled (``auto``/``always``) or interpreted (``never``).
 
-    A cached library is used only when its size and SHA-256 match the ones written beside
-    it (else it is rebuilt). With ``auto``, a cache folder that cannot be written is a
+    A cached library is used only when it is signed with this user's key for its name
+    (:mod:`motionspec.cache`; else it is rebuilt), and is loaded from a private copy of the
+    bytes checked. With ``auto``, a cache folder that cannot be written is a
     :class:`CacheWarning` and the kernels run interpreted; with ``always`` it is an error.
     With ``auto`` and ``background``, a missing library is compiled by a detached process
     (see the module's docstring) and these kernels run interpreted; ``always`` compiles
@@ -364,24 +229,24 @@ def build_kernels(value: ca.Function, mode: str = "auto", background: bool = Fal
     say = progress or (lambda _msg: None)
     start = time.perf_counter()
     value = _named(value)
-    compiler = _compiler() if mode in ("auto", "always") else None
+    compiler = cache.compiler() if mode in ("auto", "always") else None
     if compiler is None:
         if mode == "always":
             raise SolveError("solver.compile is 'always' but no C compiler was found; install "
                              "gcc (or set CC) or use solver.compile: auto")
         return _interpreted(value, start)
 
-    folder = cache_dir()
+    folder = cache.cache_dir()
     library = _library(folder, value)
-    if _intact(library):
-        try:
-            return Kernels(value, *_load(library)[1:], True, True, time.perf_counter() - start)
-        except RuntimeError:
-            pass  # intact bytes CasADi still refuses (another platform's file): rebuild
+    # None also for signed bytes CasADi still refuses (another platform's file): rebuild
+    if (loaded := _load(library)) is not None:
+        return Kernels(value, *loaded[1:], True, True, time.perf_counter() - start)
     # Checked before the derivatives and the compiler, which take minutes on a large task.
-    problem = _writable(folder)
+    problem = cache.writable(folder)
     if problem is None and library.exists() and not library.is_file():
         problem = f"{library.name} is not a regular file"
+    if problem is None and (unsigned := cache.key_problem()) is not None:
+        problem = unsigned
     if problem is not None:
         why = f"kernel cache {folder} cannot be written ({problem})"
         if mode == "always":
@@ -412,15 +277,18 @@ def build_kernels(value: ca.Function, mode: str = "auto", background: bool = Fal
                 raise SolveError(f"compiling the NLP kernels failed: {built}")
             return Kernels(value, jac, grad, hess, False, False, time.perf_counter() - start)
         try:
-            _store(built, library)
+            cache.store(built, library)
         except OSError as exc:
             # The folder was writable a moment ago (disk full, removed): use this build once.
             warnings.warn(f"kernel cache {folder}: cannot store {library.name} "
                           f"({exc.strerror or exc}); it is compiled again next run",
                           CacheWarning, stacklevel=2)
-            once = Path(tmp) / library.name
-            return Kernels(value, *_load(once)[1:], True, False, time.perf_counter() - start)
-    return Kernels(value, *_load(library)[1:], True, False, time.perf_counter() - start)
+    # The bytes just compiled are the bytes run (a private copy: whatever happens to the
+    # cache folder meanwhile).
+    own = cache.open_private(built, library.name, _external)
+    if own is None:
+        raise SolveError(f"the compiled NLP kernels {library.name} cannot be loaded")
+    return Kernels(value, *own[1:], True, False, time.perf_counter() - start)
 
 
 if __name__ == "__main__":  # the detached compile of _start_background
