@@ -10,7 +10,7 @@ For each binding task (default ``tasks/hoap3_kick_binding.yaml`` and
 after one uncounted grid plan that fills the kernel cache:
 
 * the **grid plan** (the task with ``backend: grid``): wall and CPU time of
-  :func:`motionspec.plan.plan` (medians of ``--repeats``), and its worst violation between
+  :func:`motionspec.planning.plan` (medians of ``--repeats``), and its worst violation between
   grid points on 100,000 dense instants (torque, ZMP, ...);
 * the **certified plan** with each ``solver.sip`` method of ``--methods``: wall and CPU time
   (medians) and their ratios to the grid plan's, rounds, price of safety (certified cost
@@ -58,7 +58,7 @@ def _timed(spec) -> tuple[float, float, object | None, str]:
     """Wall and CPU time of one ``plan(spec)``, its result (the uncertified one, with the
     error's text, when the plan is not certified; None when it fails)."""
     from motionspec.errors import SolveError
-    from motionspec.plan import plan
+    from motionspec.planning import plan
 
     wall, cpu = time.perf_counter(), time.process_time()
     try:

@@ -6,7 +6,7 @@ Run from the repository's top folder (any folder works)::
 
 What it measures (see the "Certification benchmark" section of benchmarks/README.md):
 
-1. The kick is planned once in this process (``motionspec.plan.plan`` on the task, which
+1. The kick is planned once in this process (``motionspec.planning.plan`` on the task, which
    certifies with its taylor backend). On that X, for each backend (grid, interval, taylor)
    and K initial intervals (``motionspec.backends.spans.partition``):
 
@@ -20,7 +20,7 @@ What it measures (see the "Certification benchmark" section of benchmarks/README
      has two rows (``tau - hi`` and ``lo - tau``), so this covers both the upper bound vs the
      true maximum and the lower bound vs the true minimum. The grid backend samples, so its
      "excess" can be negative;
-   * ``motionspec.certify.certify`` with bisection at that K (interval, taylor).
+   * ``motionspec.certification.certify`` with bisection at that K (interval, taylor).
 
    Every verified enclosure ``[lower, upper]`` is checked against every sample on the way
    (and against ``--dense`` samples of the whole motion, and each certificate's leaves at
@@ -376,8 +376,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from motionspec import registry
     from motionspec.backends.spans import partition
-    from motionspec.certify import certify
-    from motionspec.plan import plan
+    from motionspec.certification import certify
+    from motionspec.planning import plan
     from motionspec.spec import load_task
 
     con = Console(highlight=False)

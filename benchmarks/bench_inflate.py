@@ -29,8 +29,8 @@ from _machine import cpu_model  # benchmarks/ is on sys.path when a script runs
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from motionspec.inflate import inflate, inflate_spec  # noqa: E402
-from motionspec.plan import plan  # noqa: E402
+from motionspec.inflation import inflate, inflate_spec  # noqa: E402
+from motionspec.planning import plan  # noqa: E402
 from motionspec.spec import load_task  # noqa: E402
 
 

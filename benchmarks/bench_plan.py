@@ -58,7 +58,7 @@ def worker(n: int, dense: int, with_margins: bool) -> dict:
     import numpy as np
 
     from motionspec.evaluate import margins, state_values
-    from motionspec.plan import grid_samples
+    from motionspec.planning import grid_samples
     from motionspec.sip.ipopt import IpoptSolver
     from motionspec.sip.kernels import build_kernels
     from motionspec.sip.nlp import build_nlp, pointwise_function

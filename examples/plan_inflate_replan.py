@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from motionspec.inflate import inflate
-from motionspec.plan import plan
+from motionspec.inflation import inflate
+from motionspec.planning import plan
 from motionspec.replan import Replanner
 from motionspec.result import box_document, plan_document, write_json
 from motionspec.spec import load_task

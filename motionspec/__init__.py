@@ -8,31 +8,40 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from motionspec.errors import (
+    AtlasUnreachable,
+    CacheWarning,
     MotionspecError,
     NotCertifiedError,
+    PackagedFileError,
     RobotError,
+    SchemaMissingError,
     SolveError,
     SpecError,
+    TargetUnreachable,
+    UncertifiedPlanError,
     UnreachableError,
 )
 
 # The public API, imported on first use (PEP 562): ``import motionspec`` and the CLI's
-# start stay light, since most of these pull in CasADi and pinocchio.
+# start stay light, since most of these pull in CasADi and pinocchio. No public function
+# shares its name with a module (``motionspec.plan`` is the function of
+# ``motionspec.planning``): importing a submodule binds its name on the package, which
+# would replace the function by the module.
 _API = {
     "load_task": "motionspec.spec",
     "load_robot": "motionspec.spec",
     "compile_task": "motionspec.sip.problem",
     "Problem": "motionspec.sip.problem",
-    "plan": "motionspec.plan",
-    "PlanResult": "motionspec.plan",
-    "certify": "motionspec.certify",
-    "Certificate": "motionspec.certify",
-    "inflate": "motionspec.inflate",
-    "inflate_spec": "motionspec.inflate",
-    "FeasibleBox": "motionspec.inflate",
+    "plan": "motionspec.planning",
+    "PlanResult": "motionspec.planning",
+    "certify": "motionspec.certification",
+    "Certificate": "motionspec.certification",
+    "inflate": "motionspec.inflation",
+    "inflate_spec": "motionspec.inflation",
+    "FeasibleBox": "motionspec.inflation",
     "Replanner": "motionspec.replan",
     "recheck_box": "motionspec.recheck",
-    "verify": "motionspec.verify",
+    "verify": "motionspec.verification",
     "Motion": "motionspec.motion",
     "margins": "motionspec.evaluate",
     "read_json": "motionspec.result",
@@ -42,6 +51,7 @@ _API = {
     "replan_document": "motionspec.result",
     "Registry": "motionspec.registry",
     "TermRegistries": "motionspec.registry",
+    "bundled_tasks": "motionspec.bundled",
 }
 
 
@@ -55,11 +65,17 @@ def __getattr__(name: str):
 
 
 __all__ = [
+    "AtlasUnreachable",
+    "CacheWarning",
     "MotionspecError",
     "NotCertifiedError",
+    "PackagedFileError",
     "RobotError",
+    "SchemaMissingError",
     "SolveError",
     "SpecError",
+    "TargetUnreachable",
+    "UncertifiedPlanError",
     "UnreachableError",
     "__version__",
     *_API,

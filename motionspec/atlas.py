@@ -69,11 +69,11 @@ import numpy as np
 
 from motionspec import __version__
 from motionspec.errors import (
+    AtlasUnreachable,
     MotionspecError,
     Origin,
     SolveError,
     SpecError,
-    UnreachableError,
 )
 
 FORMAT = "motionspec.atlas/1"
@@ -201,8 +201,8 @@ def build_seed(job: dict[str, Any]) -> dict[str, Any]:
     (resume). Returns a plain record: ``status`` ``box`` or ``failed``, the grid targets,
     cell centres and probes the box re-plans (``covered``, ``centres``, ``probes``:
     indices), its X* and its outer hull (:func:`_outer`)."""
-    from motionspec.inflate import inflate, inflate_spec
-    from motionspec.plan import plan
+    from motionspec.inflation import inflate, inflate_spec
+    from motionspec.planning import plan
     from motionspec.reach import reach
     from motionspec.replan import Replanner
     from motionspec.result import atomic_write_text, box_document, plan_document, write_json
@@ -587,7 +587,7 @@ def build_atlas(task_path: Path, ranges: Sequence[TargetRange], folder: Path, *,
     """
     from distributed import as_completed
 
-    from motionspec.inflate import inflate_spec
+    from motionspec.inflation import inflate_spec
     from motionspec.sip.kernels import build_kernels
     from motionspec.sip.problem import compile_task
     from motionspec.spec import load_task
@@ -864,15 +864,6 @@ class NearIndex:
         for column, v in zip(self.points[:, rows], unit, strict=True):
             near &= np.abs(column - v) <= self.radius
         return rows[near]
-
-
-class AtlasUnreachable(UnreachableError):
-    """No box of the atlas re-plans the targets (exit code 3); ``nearest`` is the nearest
-    covered grid target, if any."""
-
-    def __init__(self, message: str, nearest: dict[str, float] | None) -> None:
-        super().__init__(message)
-        self.nearest = nearest
 
 
 @dataclass

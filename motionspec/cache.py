@@ -67,6 +67,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
+from motionspec.errors import CacheWarning
+
 __all__ = [
     "KEY_ENV",
     "CacheWarning",
@@ -96,10 +98,6 @@ _KEY_BYTES = 32
 _DOMAIN = b"motionspec cache entry 1\0"
 
 T = TypeVar("T")
-
-
-class CacheWarning(UserWarning):
-    """The cache cannot be used; the work is done again (slower, the same results)."""
 
 
 def cache_dir() -> Path:

@@ -162,7 +162,8 @@ def validate(task: Annotated[Path, typer.Argument(help="task (or robot) YAML fil
 
 @app.command()
 def plan(
-    task: Annotated[Path, typer.Argument(help="task YAML file")],
+    task: Annotated[Path, typer.Argument(help="task YAML file, or a bundled task's name "
+                                          "(motionspec examples)")],
     output: Annotated[Path, typer.Option("-o", "--output", help="result JSON to write")] = Path(
         "plan.json"),
     points: Annotated[int | None, typer.Option(help="grid points (default: the task's)",
@@ -179,7 +180,7 @@ def plan(
     time range and re-solved where needed; the result says certified: true|false.
     """
     from motionspec import registry
-    from motionspec.plan import plan as run_plan
+    from motionspec.planning import plan as run_plan
     from motionspec.result import plan_document, write_json
     from motionspec.spec import load_task
 
@@ -282,8 +283,8 @@ def inflate(
     import math
 
     from motionspec.errors import NotCertifiedError, Origin
-    from motionspec.inflate import inflate as run_inflate
-    from motionspec.inflate import inflate_spec
+    from motionspec.inflation import inflate as run_inflate
+    from motionspec.inflation import inflate_spec
     from motionspec.result import box_document, read_json, write_json
     from motionspec.sip.problem import compile_task
 
@@ -354,7 +355,7 @@ def verify(
     Exit code 0 when certified, 1 when not (naming the terms not proven; or when the file's
     limits are not the task's), 2 on bad input.
     """
-    from motionspec.verify import verify as run_verify
+    from motionspec.verification import verify as run_verify
 
     with _errors(), _progress(False) as say:
         say(f"re-deriving {result}'s inequalities and certifying with the {backend} backend")
@@ -836,6 +837,15 @@ def show(
 
         with _errors():
             serve_live(result, reach, port, say=None if quiet else _out.print)
+
+
+@app.command()
+def examples() -> None:
+    """List the bundled tasks: ``motionspec plan NAME`` (or validate, atlas) takes a name."""
+    from motionspec.bundled import bundled_tasks
+
+    for name, path in bundled_tasks().items():
+        _out.print(f"{name}  {path}")
 
 
 def main(argv: list[str] | None = None) -> int:

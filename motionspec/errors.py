@@ -3,6 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "AtlasUnreachable",
+    "CacheWarning",
+    "MotionspecError",
+    "NotCertifiedError",
+    "Origin",
+    "PackagedFileError",
+    "RobotError",
+    "SchemaMissingError",
+    "SolveError",
+    "SpecError",
+    "TargetUnreachable",
+    "UncertifiedPlanError",
+    "UnreachableError",
+]
 
 
 class MotionspecError(Exception):
@@ -59,3 +76,50 @@ class UnreachableError(MotionspecError):
     """Replanning targets outside what the certified box can reach (exit code 3)."""
 
     exit_code = 3
+
+
+class UncertifiedPlanError(SolveError):
+    """The semi-infinite method's budget ended before a certificate (exit code 1): no
+    result claiming safety is written. ``result`` is the last, uncertified, plan
+    (a :class:`motionspec.planning.PlanResult`)."""
+
+    def __init__(self, message: str, result: Any) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+class TargetUnreachable(UnreachableError):
+    """Targets the certified box cannot reach (exit code 3); ``closest`` may say what can
+    (a :class:`motionspec.replan.Closest`)."""
+
+    def __init__(self, message: str, requested: dict[str, float],
+                 closest: Any | None) -> None:
+        super().__init__(message)
+        self.requested = requested
+        self.closest = closest
+
+
+class AtlasUnreachable(UnreachableError):
+    """No box of the atlas re-plans the targets (exit code 3); ``nearest`` is the nearest
+    covered grid target, if any."""
+
+    def __init__(self, message: str, nearest: dict[str, float] | None) -> None:
+        super().__init__(message)
+        self.nearest = nearest
+
+
+class SchemaMissingError(MotionspecError):
+    """A schema file the package needs is not installed (a packaging problem, not bad input)."""
+
+
+class PackagedFileError(LookupError):
+    """A packaged file that cannot be found: what is wrong and how to fix it."""
+
+    def __init__(self, problem: str, fix: str) -> None:
+        super().__init__(f"{problem}; {fix}")
+        self.problem = problem
+        self.fix = fix
+
+
+class CacheWarning(UserWarning):
+    """The cache cannot be used; the work is done again (slower, the same results)."""

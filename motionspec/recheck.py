@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from motionspec import __version__, cache, registry
-from motionspec.certify import Partition, replay
+from motionspec.certification import Partition, replay
 from motionspec.errors import NotCertifiedError, Origin
 from motionspec.sip.problem import Problem
 

@@ -43,7 +43,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from motionspec.errors import Origin, SpecError, UnreachableError
+from motionspec.errors import Origin, SpecError, TargetUnreachable
 from motionspec.recheck import Recheck, recheck_box
 from motionspec.sip.ipopt import box_ipopt_solver, sqp_solver
 from motionspec.sip.nlp import trajectory
@@ -158,16 +158,6 @@ class Closest:
     distance: float  # Euclidean, in SI units
     residual: float
     seconds: float
-
-
-class TargetUnreachable(UnreachableError):
-    """Targets the certified box cannot reach (exit code 3); ``closest`` may say what can."""
-
-    def __init__(self, message: str, requested: dict[str, float],
-                 closest: Closest | None) -> None:
-        super().__init__(message)
-        self.requested = requested
-        self.closest = closest
 
 
 def _fmt(value: float, unit: str) -> str:

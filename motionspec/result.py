@@ -167,7 +167,7 @@ def require_plugins(doc: dict[str, Any], path: str | Path) -> None:
 
 
 def plan_document(result, out_path: Path) -> dict[str, Any]:
-    """The JSON document of a :class:`motionspec.plan.PlanResult`."""
+    """The JSON document of a :class:`motionspec.planning.PlanResult`."""
     problem = result.problem
     task = problem.task
     folder = out_path.parent

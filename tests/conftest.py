@@ -4,7 +4,7 @@ Planning is the slow part (a few seconds with the compiled kernels cached in the
 cache, ``~/.cache/motionspec``), so :func:`kick_plan` runs ``motionspec plan
 tasks/hoap3_kick.yaml -o <tmp>/plan.json`` once, in process, and every plan, result and CLI
 test reads what it produced: the result file, its JSON document, the :class:`PlanResult` the
-command computed (captured by wrapping :func:`motionspec.plan.plan`) and the command's output.
+command computed (captured by wrapping :func:`motionspec.planning.plan`) and the command's output.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class KickPlan:
 
     path: Path  # the result file
     doc: dict[str, Any]  # its JSON, read back from disk
-    result: Any  # the motionspec.plan.PlanResult the command computed
+    result: Any  # the motionspec.planning.PlanResult the command computed
     stdout: str
     stderr: str
     task_bytes: bytes  # the task file as it was when planned
@@ -49,7 +49,7 @@ class KickPlan:
 
 @pytest.fixture(scope="session")
 def kick_plan(tmp_path_factory: pytest.TempPathFactory) -> KickPlan:
-    import motionspec.plan as plan_module
+    import motionspec.planning as plan_module
     from motionspec.cli import app
 
     captured: list[Any] = []
@@ -79,7 +79,7 @@ def kick_box(kick_plan: KickPlan, tmp_path_factory: pytest.TempPathFactory) -> P
     (weights and certificates slowed down) still grows a box instead of stopping at 0."""
     import dataclasses
 
-    from motionspec.inflate import inflate, inflate_spec
+    from motionspec.inflation import inflate, inflate_spec
     from motionspec.result import box_document, write_json
 
     plan_path, plan_doc, result = kick_plan

@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 from motionspec.backends.grid import GridBackend
 from motionspec.backends.interval import IntervalBackend
 from motionspec.backends.taylor import TaylorBackend
-from motionspec.certify import certify
+from motionspec.certification import certify
 from motionspec.evaluate import state_values
-from motionspec.verify import verify
+from motionspec.verification import verify
 
 CHECKED = {"points": 0}
 FIXTURE_OK = [HealthCheck.function_scoped_fixture]
@@ -209,7 +209,7 @@ def _linear_problem(a, lower, upper):
 def test_a_finite_lower_linear_bound_is_certified_only_when_it_holds():
     """Pins the bug where the hull check read only ``upper``: a plugin's linear term with a
     finite lower bound was certified while X broke it."""
-    from motionspec.certify import linear_excess
+    from motionspec.certification import linear_excess
 
     problem = _linear_problem(np.array([[1.0, 2.0]]), np.array([1.0]), np.array([np.inf]))
     x_bad, x_good = np.array([0.1, 0.2]), np.array([0.5, 0.5])  # A x = 0.5 < 1, 1.5 >= 1
@@ -220,7 +220,7 @@ def test_a_finite_lower_linear_bound_is_certified_only_when_it_holds():
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), rows=st.integers(1, 6), cols=st.integers(1, 6))
 def test_linear_excess_bounds_every_violation_in_the_box(seed, rows, cols):
-    from motionspec.certify import linear_excess
+    from motionspec.certification import linear_excess
 
     rng = np.random.default_rng(seed)
     a = rng.normal(size=(rows, cols)) * 10.0 ** rng.integers(-3, 3, size=(rows, 1))

@@ -238,7 +238,7 @@ def test_at_least_fifteen_malformed_cases() -> None:
 
 
 def _never_plan(monkeypatch) -> None:
-    import motionspec.plan as plan_module
+    import motionspec.planning as plan_module
 
     def refuse(*_args: Any, **_kwargs: Any) -> None:
         raise AssertionError("the output path must be refused before planning")

@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 from motionspec.cli import app
 from motionspec.errors import NotCertifiedError
 from motionspec.evaluate import margins
-from motionspec.inflate import inflate, inflate_spec
+from motionspec.inflation import inflate, inflate_spec
 from motionspec.replan import Replanner
 from motionspec.result import box_document, read_json, replan_document, write_json
 
@@ -217,7 +217,7 @@ def test_verify_uses_the_embedded_task_when_the_file_is_gone(kick_plan) -> None:
 def test_verify_lists_every_term_of_the_step(tmp_path: Path) -> None:
     """The step's clearance terms are re-derived and re-checked by name (not only limits)."""
     pytest.importorskip("motionspec.constraints.clearance")
-    from motionspec.plan import plan
+    from motionspec.planning import plan
     from motionspec.result import plan_document
     from motionspec.spec import load_task
 

@@ -121,7 +121,7 @@ def test_a_stale_claim_is_taken_over(monkeypatch, tmp_path) -> None:
 @needs_cc
 def test_a_cold_plan_solves_interpreted_to_the_same_motion(kick_plan, tmp_path,
                                                            monkeypatch) -> None:
-    import motionspec.plan as plan_module
+    import motionspec.planning as plan_module
     from motionspec.cli import app
 
     folder = tmp_path / "cache"

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from motionspec.evaluate import margins
-from motionspec.inflate import InflateSpec, inflate, inflate_spec
+from motionspec.inflation import InflateSpec, inflate, inflate_spec
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +115,7 @@ def test_box_document_contract(kick_plan, kick, tmp_path):
 def test_auto_parameters_are_planned_coefficients_that_move_the_targets(kick) -> None:
     import casadi as ca
 
-    from motionspec.inflate import auto_parameters
+    from motionspec.inflation import auto_parameters
     from motionspec.replan import residual_graph
 
     problem, x_star = kick

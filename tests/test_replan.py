@@ -35,7 +35,7 @@ from motionspec.motion import Motion
 from motionspec.reach import reach
 from motionspec.replan import RESIDUAL_TOL, Replanner, TargetUnreachable, sample_reachable
 from motionspec.result import read_json, replan_document, write_json
-from motionspec.verify import dense_check
+from motionspec.verification import dense_check
 
 SEED_TARGET = {"ball.x": 0.015, "ball.height": 0.03}  # the seed's re-plan (IROS 2009)
 

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 from motionspec.backends.spans import local_time, partition, span_coefficients, span_of, upper_pairs
 from motionspec.backends.taylor import X2_MAX_MOVING, TaylorBackend
-from motionspec.inflate import inflate_spec
+from motionspec.inflation import inflate_spec
 
 MP = mpmath.MPContext()
 MP.prec = 160

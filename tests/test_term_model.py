@@ -16,7 +16,7 @@ import pytest
 from conftest import FREE_YAW, task_copy
 
 from motionspec.backends.taylor import TaylorBackend
-from motionspec.certify import certify
+from motionspec.certification import certify
 from motionspec.constraints.base import Inequality, LinearRows
 from motionspec.evaluate import margins
 from motionspec.registry import Registry

@@ -22,7 +22,7 @@ from typer.testing import CliRunner
 from motionspec import registry
 from motionspec.backends.spans import partition
 from motionspec.backends.taylor import TaylorBackend
-from motionspec.certify import certify
+from motionspec.certification import certify
 from motionspec.cli import app
 from motionspec.errors import SpecError
 from motionspec.evaluate import margins

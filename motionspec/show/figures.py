@@ -93,7 +93,7 @@ def _curves(motion: Motion, frame: str | None, s: np.ndarray) -> Curves:
 def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
               seed: int = 0) -> Envelope:
     """Min/max over ``motions`` random motions of the box and all its corners (up to 2^10)."""
-    from motionspec.verify import box_bounds, box_motions, decision_of
+    from motionspec.verification import box_bounds, box_motions, decision_of
 
     problem = decision_of(motion, str(path))
     x_lo, x_hi = box_bounds(motion.doc, problem, str(path))

@@ -1,7 +1,7 @@
 """Rounds of the semi-infinite method: what the next grid NLP holds after a failed certificate.
 
 The grid NLP holds the pointwise inequalities (torque, ZMP, ...) at finitely many instants;
-the certificate (:func:`motionspec.certify.certify`, always with the real limits) says on
+the certificate (:func:`motionspec.certification.certify`, always with the real limits) says on
 which intervals of time they are not proven. When limits bind at the optimum, the grid
 solution sits on them at the grid instants and overshoots between them; adding instants
 alone chases the overshoot (the optimum slides onto the limit at each new instant and
@@ -26,7 +26,7 @@ Where the certificate fails although the samples keep the limit (the enclosure
 over-estimates by more than ``eps``), that row's restriction grows by 1.5x the largest such
 excess, at every grid instant: a loose enclosure over-estimates wherever the row comes near
 its limit, not only where it failed first. A restricted NLP IPOPT cannot solve halves
-``eps`` (:func:`motionspec.plan.plan` drives the rounds).
+``eps`` (:func:`motionspec.planning.plan` drives the rounds).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from motionspec.certify import Certificate
+from motionspec.certification import Certificate
 from motionspec.evaluate import state_values
 from motionspec.sip.problem import Problem
 

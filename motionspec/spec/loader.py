@@ -1084,8 +1084,12 @@ def load_task(
 
     The registries default to the installed plugins (entry points); pass your own to test
     or to add plugins without installing them. The robot file is resolved relative to the
-    task file.
+    task file. A bare name that is no file (``hoap3_kick``) is the bundled task of that
+    name (:func:`motionspec.bundled.resolve_task`).
     """
+    from motionspec.bundled import resolve_task
+
+    path = resolve_task(path)
     constraints = _registry.constraints() if constraint_registry is None else constraint_registry
     costs = _registry.costs() if cost_registry is None else cost_registry
     shown = os.fspath(path)

@@ -20,19 +20,12 @@ import importlib.metadata as metadata
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
+from motionspec.errors import PackagedFileError
+
 __all__ = ["PackagedFile", "PackagedFileError", "sha256_of"]
 
 #: How many candidate files an error message lists.
 _LISTED = 4
-
-
-class PackagedFileError(LookupError):
-    """A packaged file that cannot be found: what is wrong and how to fix it."""
-
-    def __init__(self, problem: str, fix: str) -> None:
-        super().__init__(f"{problem}; {fix}")
-        self.problem = problem
-        self.fix = fix
 
 
 @dataclass(frozen=True)

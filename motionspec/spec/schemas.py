@@ -1,10 +1,8 @@
 """Locating the JSON Schemas of spec and result files.
 
-The canonical files live in the repository's top-level ``schemas/`` folder, which is what a
-source checkout and an editable install (``pip install -e .``: ``motionspec`` is imported
-from the checkout, so ``Path(__file__).parents[2]`` is the checkout) both see. A built wheel
-would need them copied as package data into ``motionspec/schemas/``; that location is
-searched second, so either layout works without code changes.
+They are package data (``motionspec/data/schemas/``, :mod:`motionspec.bundled`): in a
+source checkout a link to the repository's top-level ``schemas/``, in a wheel a copy, so
+an editable install, a checkout and an installed wheel read the same files.
 """
 
 from __future__ import annotations
@@ -13,19 +11,16 @@ import json
 from pathlib import Path
 from typing import Any
 
-from motionspec.errors import MotionspecError
+from motionspec.errors import SchemaMissingError
 
 __all__ = ["SchemaMissingError", "find_schema", "load_schema", "schema_dirs"]
 
 
-class SchemaMissingError(MotionspecError):
-    """A schema file the package needs is not installed (a packaging problem, not bad input)."""
-
-
 def schema_dirs() -> tuple[Path, ...]:
-    """Where schemas are looked for, in order: the checkout's ``schemas/``, then package data."""
-    here = Path(__file__).resolve()
-    return (here.parents[2] / "schemas", here.parents[1] / "schemas")
+    """Where schemas are looked for: the package data's ``schemas/``."""
+    from motionspec.bundled import data_dir
+
+    return (data_dir() / "schemas",)
 
 
 def find_schema(name: str) -> Path | None:

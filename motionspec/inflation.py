@@ -32,7 +32,7 @@ import numpy as np
 
 from motionspec import registry
 from motionspec.backends.base import Backend
-from motionspec.certify import Certificate, Partition, certify, linear_excess
+from motionspec.certification import Certificate, Partition, certify, linear_excess
 from motionspec.errors import NotCertifiedError, Origin, SpecError
 from motionspec.evaluate import margins_batch
 from motionspec.sip.problem import Problem

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from motionspec import registry
-from motionspec.certify import Certificate, Partition, certify, replay
+from motionspec.certification import Certificate, Partition, certify, replay
 from motionspec.errors import Origin, SpecError
 from motionspec.evaluate import Margins, margins
 from motionspec.motion import Motion
@@ -271,7 +271,7 @@ def unproven_terms(problem: Problem, cert: Certificate, x_lo: np.ndarray,
     """The inequality terms (by name) with a certificate row or hull row not proven."""
     from types import SimpleNamespace
 
-    from motionspec.certify import linear_excess
+    from motionspec.certification import linear_excess
 
     names = dict(zip((id(t) for t in problem.inequalities), _term_names(problem),
                      strict=True))

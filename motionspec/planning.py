@@ -10,8 +10,8 @@ import numpy as np
 
 from motionspec import registry
 from motionspec.backends.base import Backend
-from motionspec.certify import certify
-from motionspec.errors import SolveError, SpecError
+from motionspec.certification import certify
+from motionspec.errors import SolveError, SpecError, UncertifiedPlanError
 from motionspec.evaluate import Margins, equality_residuals, margins, state_values
 from motionspec.sip import semi_infinite as sip
 from motionspec.sip.ipopt import SUCCESS, IpoptSolver, SolveStats
@@ -48,15 +48,6 @@ class PlanResult:
     @property
     def certified(self) -> bool:
         return bool(self.certificate and self.certificate.get("certified"))
-
-
-class UncertifiedPlanError(SolveError):
-    """The semi-infinite method's budget ended before a certificate (exit code 1): no
-    result claiming safety is written. ``result`` is the last, uncertified, plan."""
-
-    def __init__(self, message: str, result: PlanResult) -> None:
-        super().__init__(message)
-        self.result = result
 
 
 def grid_samples(n: int, breaks: np.ndarray = ()) -> np.ndarray:
