@@ -174,7 +174,7 @@ def _read_or_create_key(path: Path) -> tuple[bytes | None, str]:
             return None, "it is inside the cache folder"
         if not path.exists():
             _create_key(path)
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        fd = os.open(path, os.O_RDONLY)
         try:
             st = os.fstat(fd)
             if not stat.S_ISREG(st.st_mode):
@@ -298,16 +298,23 @@ def writable(folder: Path) -> str | None:
 
 # ------------------------------------------------------------------ libraries
 
-_private: list[Path] = []
+_private: dict[int, Path] = {}
 
 
 def _private_dir() -> Path:
-    """This process's folder of loaded libraries (0700, removed at exit)."""
-    if not _private:
+    """This process's folder of loaded libraries (0700, removed at exit). Per pid: a forked
+    child (a Dask worker) makes its own, and never removes its parent's."""
+    pid = os.getpid()
+    if pid not in _private:
         folder = Path(tempfile.mkdtemp(prefix="motionspec-lib-"))
-        _private.append(folder)
-        atexit.register(shutil.rmtree, folder, True)
-    return _private[0]
+        _private[pid] = folder
+
+        def remove() -> None:
+            if os.getpid() == pid:
+                shutil.rmtree(folder, ignore_errors=True)
+
+        atexit.register(remove)
+    return _private[pid]
 
 
 def load_library(path: Path, open_: Callable[[str], T]) -> T | None:

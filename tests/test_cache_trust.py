@@ -18,7 +18,6 @@ import stat
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -247,20 +246,3 @@ def _signed_by_other(monkeypatch, tmp_path: Path, data: bytes, marker: Path) -> 
         _switch_user(m, tmp_path, "other")
         cache.store(data, marker)
     assert cache.read(marker) is None
-
-
-def test_tapes_of_another_user_are_rebuilt(user, monkeypatch, tmp_path) -> None:
-    from motionspec.interval import IntervalFunction, native
-
-    if native.library() is None:
-        pytest.skip("no C compiler")
-    x = ca.SX.sym("x", 2)
-    f = ca.Function("g", [x], [ca.sin(x[0]) * x[1]])
-    assert IntervalFunction.cached("k", lambda: f)._compiled
-    assert not IntervalFunction.cached("k", lambda: f)._compiled  # this user's: read
-    _switch_user(monkeypatch, tmp_path, "other")
-    again = IntervalFunction.cached("k", lambda: f)
-    assert again._compiled  # built, not read
-    lo, hi = np.array([[0.1, 1.0]]), np.array([[0.2, 2.0]])
-    (a_lo,), (a_hi,) = again([lo], [hi])
-    assert a_lo[0, 0] <= math.sin(0.15) * 1.5 <= a_hi[0, 0]

@@ -453,7 +453,8 @@ def test_load_yaml_file_reads_json_results(tmp_path: Path) -> None:
 def test_task_schema_is_valid_and_closed() -> None:
     schema = load_schema("task")
     Draft202012Validator.check_schema(schema)
-    assert find_schema("task") == REPO / "schemas" / "task.schema.json"
+    # package data: in a checkout a link to the top-level schemas/ folder
+    assert find_schema("task").resolve() == (REPO / "schemas" / "task.schema.json").resolve()
     open_by_design = {("properties", "backend", "properties", "options"), ("$defs", "term")}
 
     def walk(node: Any, where: tuple[str, ...]) -> None:

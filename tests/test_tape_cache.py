@@ -115,6 +115,36 @@ def test_damaged_entry_is_rebuilt(tmp_path: Path, damage: str) -> None:
     assert not IntervalFunction.cached("k", _function, folder=tmp_path)._compiled
 
 
+def test_a_tape_of_another_graph_copied_under_this_key_is_rebuilt(tmp_path: Path) -> None:
+    """Issue 22 §6: a well-formed entry of a looser graph (here: the function scaled down
+    by 1000, whose enclosures a certificate would pass), copied with its signature under
+    this graph's key, is not this key's tape: rebuilt, not used."""
+    def loose() -> ca.Function:
+        f = _function()
+        ins = [ca.SX.sym("x", 3), ca.SX.sym("m", 2, 2)]
+        return ca.Function("g", ins, [o / 1000.0 for o in f.call(ins)])
+
+    IntervalFunction.cached("loose", loose, folder=tmp_path)
+    IntervalFunction.cached("tight", _function, folder=tmp_path)
+    src, dst = _entry(tmp_path, "loose"), _entry(tmp_path, "tight")
+    for a, b in ((src, dst), (cache.signature_file(src), cache.signature_file(dst))):
+        b.write_bytes(a.read_bytes())
+    again = IntervalFunction.cached("tight", _function, folder=tmp_path)
+    assert again._compiled  # rebuilt, not read
+    lo, hi = _boxes(np.random.default_rng(4), 50)
+    for got, ref in zip(again(lo, hi), IntervalFunction(_function())(lo, hi), strict=True):
+        for g, w in zip(got, ref, strict=True):
+            assert np.array_equal(g, w)
+
+
+def test_tapes_signed_with_another_users_key_are_rebuilt(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv(cache.KEY_ENV, str(tmp_path / "them" / "key"))
+    IntervalFunction.cached("k", _function, folder=tmp_path / "tapes")
+    assert not IntervalFunction.cached("k", _function, folder=tmp_path / "tapes")._compiled
+    monkeypatch.setenv(cache.KEY_ENV, str(tmp_path / "me" / "key"))
+    assert IntervalFunction.cached("k", _function, folder=tmp_path / "tapes")._compiled
+
+
 @pytest.mark.parametrize("field", ["row", "store", "alias", "input", "format"])
 def test_malformed_entry_with_valid_checksum_is_rebuilt(tmp_path: Path, field: str) -> None:
     """An entry whose checksum matches but whose program is unsafe (written by a buggy or

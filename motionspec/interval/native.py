@@ -288,7 +288,7 @@ def valid_program(program: Program, nnz_in: Sequence[int], n_out_rows: int) -> b
     this checks the types, shapes, op codes, every index and the aliasing rules for one that
     was stored (the tape cache), against the function's inputs ``nnz_in`` and its
     ``n_out_rows``. It cannot tell a different but well-formed program: the cache's keys
-    and checksums guard that.
+    and signatures (:mod:`motionspec.cache`) guard that.
     """
     kinds = {"code": np.int32, "param": np.float64, "const_row": np.int32,
              "const_lo": np.float64, "const_hi": np.float64, "load_row": np.int32,
