@@ -124,7 +124,7 @@ def _trajectory(doc: dict[str, Any], problem: Any) -> str | None:
 
 
 def _limits(doc: dict[str, Any], problem: Any) -> str | None:
-    from motionspec.verify import limits_disagreement
+    from motionspec.verification import limits_disagreement
 
     tables = limits_disagreement(doc, problem)
     if tables:

@@ -44,7 +44,7 @@ import casadi as ca
 import numpy as np
 
 from motionspec.boxdoc import BoxParameter, bounds_of_parameters, box_parameters
-from motionspec.errors import NotCertifiedError, Origin, SpecError, UnreachableError
+from motionspec.errors import NotCertifiedError, Origin, SpecError, TargetUnreachable
 from motionspec.recheck import Recheck, recheck_box
 from motionspec.sip.ipopt import box_ipopt_solver, sqp_solver
 from motionspec.sip.nlp import trajectory
@@ -148,16 +148,6 @@ class Closest:
     distance: float  # Euclidean, in SI units
     residual: float
     seconds: float
-
-
-class TargetUnreachable(UnreachableError):
-    """Targets the certified box cannot reach (exit code 3); ``closest`` may say what can."""
-
-    def __init__(self, message: str, requested: dict[str, float],
-                 closest: Closest | None) -> None:
-        super().__init__(message)
-        self.requested = requested
-        self.closest = closest
 
 
 def _fmt(value: float, unit: str) -> str:

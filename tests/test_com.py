@@ -49,7 +49,7 @@ def test_com_and_its_velocity_match_pinocchio(support, planned) -> None:
 def test_com_terms_plan_and_certify(tmp_path) -> None:
     """A CoM height at the contact instant and a CoM region for all t: the plan meets both,
     and dense samples of the certified motion agree."""
-    from motionspec.plan import plan
+    from motionspec.planning import plan
 
     task = task_copy(
         tmp_path,

@@ -33,7 +33,7 @@ from motionspec.cli import app
 from motionspec.constraints.base import Inequality
 from motionspec.errors import CertificateContradicted, NotCertifiedError
 from motionspec.evaluate import margins
-from motionspec.inflate import inflate, inflate_spec
+from motionspec.inflation import inflate, inflate_spec
 from motionspec.replan import Replanner
 from motionspec.result import box_document, read_json, replan_document, write_json
 
@@ -229,7 +229,7 @@ def test_verify_uses_the_embedded_task_when_the_file_is_gone(kick_plan) -> None:
 def test_verify_lists_every_term_of_the_step(tmp_path: Path) -> None:
     """The step's clearance terms are re-derived and re-checked by name (not only limits)."""
     pytest.importorskip("motionspec.constraints.clearance")
-    from motionspec.plan import plan
+    from motionspec.planning import plan
     from motionspec.result import plan_document
     from motionspec.spec import load_task
 
@@ -355,7 +355,7 @@ def test_an_atan2_row_across_its_branch_cut_is_not_certified(tmp_path: Path) -> 
     """k q crosses pi once; the limit pi - 0.0016 is passed only just before the jump (the
     issue's case: the forms across the cut gave a bound of -0.073 and a certificate)."""
     from motionspec.backends.taylor import TaylorBackend
-    from motionspec.certify import certify
+    from motionspec.certification import certify
 
     problem = _one_joint_problem(tmp_path, WrappedAngle, "gain: 2.0, limit: 3.14", "cut")
     backend = TaylorBackend(problem)
@@ -383,7 +383,7 @@ def test_a_row_declared_c1_with_a_kink_is_not_falsely_certified(tmp_path: Path) 
     """The left bump passes the limit by 1.25e-3, between pieces centred on the shallow arm:
     trusting the declaration, the forms gave a bound of -1.7e-5 and a certificate."""
     from motionspec.backends.taylor import TaylorBackend
-    from motionspec.certify import certify
+    from motionspec.certification import certify
 
     problem = _one_joint_problem(tmp_path, LyingBumps, "centre: 0.7, limit: 0.001", "bumps")
     backend = TaylorBackend(problem)
@@ -412,7 +412,7 @@ def test_a_too_tight_enclosure_is_refused_by_the_sample_guard(tmp_path, monkeypa
                                                               backend) -> None:
     from motionspec.backends.interval import IntervalBackend
     from motionspec.backends.taylor import TaylorBackend
-    from motionspec.certify import certify, replay
+    from motionspec.certification import certify, replay
 
     cls = {"taylor": TaylorBackend, "interval": IntervalBackend}[backend]
     problem = _one_joint_problem(tmp_path, WrappedAngle, "gain: 1.2, limit: 3.0", "tight")
@@ -447,7 +447,7 @@ def test_verify_fails_on_a_dense_sample_past_a_limit(kick_plan, monkeypatch) -> 
     """A certificate that says proven (an unsound plugin, a poisoned cache: here the
     certificate of the plan's own X*, handed back for a faster motion) is not the last word:
     a dense sample past a limit fails, naming the term, the instant and the excess."""
-    import motionspec.verify as verify_module
+    import motionspec.verification as verify_module
 
     problem = kick_plan.result.problem
     fast = _retimed(kick_plan.doc, 0.31)
@@ -751,7 +751,7 @@ def free_yaw_box(tmp_path_factory) -> Path:
     basis and targets as the kick, its hip yaws free (the optimum yaws one to 90 deg)."""
     from conftest import FREE_YAW
 
-    from motionspec.plan import plan
+    from motionspec.planning import plan
     from motionspec.result import plan_document
     from motionspec.spec import load_task
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from test_windows import _task
 
 from motionspec.backends.taylor import TaylorBackend
-from motionspec.certify import certify
+from motionspec.certification import certify
 from motionspec.sip.nlp import lift_matrix
 from motionspec.sip.problem import compile_task
 from motionspec.spec import load_task

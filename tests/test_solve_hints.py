@@ -7,7 +7,7 @@ import pytest
 from conftest import task_copy
 
 from motionspec.errors import SolveError
-from motionspec.plan import plan
+from motionspec.planning import plan
 from motionspec.spec import load_task
 
 FEW = ("solver: {max_iter: 500, tol: 1.0e-8}", "solver: {max_iter: 25, tol: 1.0e-8}",

@@ -95,7 +95,7 @@ def _curves(motion: Motion, frame: str | None, s: np.ndarray) -> Curves:
 def _envelope(motion: Motion, path: Path, frame: str | None, motions: int,
               seed: int = 0) -> Envelope:
     """Min/max over ``motions`` random motions of the box and all its corners (up to 2^10)."""
-    from motionspec.verify import box_bounds, box_motions, decision_of
+    from motionspec.verification import box_bounds, box_motions, decision_of
 
     problem = decision_of(motion, str(path))
     x_lo, x_hi = box_bounds(motion.doc, problem, str(path))
@@ -360,7 +360,7 @@ def _term_rows(data: ShowData, s: np.ndarray) -> list[tuple[str, np.ndarray, flo
     result's task other than torque and ZMP (clearances, regions, plugins: through the
     task's own terms), each active in its window only."""
     from motionspec.evaluate import state_values
-    from motionspec.verify import decision_of, problem_of
+    from motionspec.verification import decision_of, problem_of
 
     problem, _ = problem_of(data.doc, data.path)
     values = state_values(problem, decision_of(data.motion, str(data.path)).x, s)

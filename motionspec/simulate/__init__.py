@@ -152,7 +152,7 @@ def simulate(result: str | Path, options: SimOptions | None = None,
     runs: list[tuple[str, Run]] = []
     motions = [("X*", motion)]
     if samples:
-        from motionspec.verify import box_bounds, box_motions, decision_of
+        from motionspec.verification import box_bounds, box_motions, decision_of
 
         decision = decision_of(motion, str(path))
         lo, hi = box_bounds(doc, decision, str(path))
