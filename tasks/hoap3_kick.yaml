@@ -28,20 +28,32 @@ targets:
 cost:
   - {type: torque_squared, weight: 1.0}
 equalities:
+  # The kicking sole lifts off and touches down flat on the floor (height, roll, pitch 0:
+  # `foot_on_floor`; it is at rest there by the basis), 11 cm left of the support sole.
+  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
   - {name: kick_start, type: frame_position, frame: L_SOLE, at: 0.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
   - {name: ball_contact, type: frame_position, frame: L_SOLE, at: 0.5,
      value: {x: ball.x, z: ball.height}}
   - {name: kick_speed, type: frame_velocity, frame: L_SOLE, at: 0.5,
      value: {x: 0.6 m/s, y: 0.0, z: 0.0}}
+  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
   - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
 inequalities:
   - {type: joint_position,           # limits from the robot file / URDF, hip yaws narrowed
      limits: {WAIST_L_LR_joint: [-10 deg, 10 deg], WAIST_R_LR_joint: [-10 deg, 10 deg]}}
   - {type: joint_velocity}
   - {type: joint_torque}
   - {type: zmp}                     # inside the right sole rectangle
+  # The floor (every sole corner of the left foot >= 0 for all t) and the support sole's
+  # contact wrench cone are added by default (`ground:`). On the floor alone the optimum
+  # drags a corner along it (within 1 mm of the ground 60 % of the motion), which a physics
+  # engine turns into contact forces that throw the robot: the swing keeps 1 cm of clearance
+  # through the middle of the motion, as the step does.
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.3, 0.7],
+     points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
+              [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}
 inflate:                            # `motionspec inflate plan.json -o box.json`

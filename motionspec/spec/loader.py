@@ -44,6 +44,7 @@ from motionspec.spec.model import (
     DurationSpec,
     FootSpec,
     FrameSpec,
+    GroundSpec,
     PostureSpec,
     RobotSpec,
     SolverSpec,
@@ -128,6 +129,7 @@ _ROBOT_FALLBACK_SCHEMA: dict[str, Any] = {
             "additionalProperties": {"type": "array", "items": {"type": "string"}},
         },
         "posture": {"type": "object", "additionalProperties": {"type": ["number", "string"]}},
+        "friction": {"type": "number", "exclusiveMinimum": 0, "maximum": 10},
         "limits": {
             "type": "object",
             "additionalProperties": False,
@@ -706,6 +708,7 @@ def _load_robot(path: str | os.PathLike[str]) -> tuple[RobotSpec, _Urdf]:
         torque_limits=positive("torque", "torque"),
         frames=frames,
         urdf_package=package,
+        friction=float(data["friction"]) if "friction" in data else None,
     )
     return spec, urdf
 
@@ -1127,6 +1130,9 @@ def load_task(
         built[section] = tuple(
             terms.build(kind, raw, (section, i)) for i, raw in enumerate(data.get(section, []))
         )
+    ground = _ground(top.get("ground", {}))
+    if ground is not None:
+        built["inequalities"] += _ground_terms(terms, data, built["inequalities"], support)
     posture = _posture(data.get("posture", {}), robot, joints, ctx)
     if "name" in data.get("backend", {}):
         _backend_name(data["backend"]["name"], ("backend", "name"), ctx.fail, verified=False)
@@ -1157,7 +1163,40 @@ def load_task(
         target_kinds={name: kind for name, kind in kinds.items() if kind is not None},
         registries=_registry.TermRegistries(constraints, costs),
         posture=posture,
+        ground=ground,
     )
+
+
+def _ground(raw: Any) -> GroundSpec | None:
+    """``ground:`` (schema-valid, units converted) -> its spec, None for ``none``."""
+    if raw == "none":
+        return None
+    planes = tuple(dict(p) for p in raw.get("planes", [{}]))
+    friction = raw.get("friction")
+    return GroundSpec(planes, None if friction is None else float(friction))
+
+
+def _ground_terms(terms: _Terms, data: Mapping[str, Any], given: Sequence[TermSpec],
+                  support: str) -> tuple[TermSpec, ...]:
+    """The terms ``ground:`` adds: a ``floor`` for every foot but the support and the
+    support sole's ``contact_wrench``, each unless the task writes its own (a task's
+    ``floor`` for a foot, windowed say, replaces that foot's default)."""
+    raw_ground = data.get("ground", {})
+    planes = raw_ground.get("planes") if isinstance(raw_ground, Mapping) else None
+    have_floor = {t.params.get("foot") for t in given if t.type == "floor"}
+    out: list[TermSpec] = []
+    where: KeyPath = ("ground",) if "ground" in data else ("support",)
+    for foot in terms.robot.feet:
+        if foot == support or foot in have_floor:
+            continue
+        raw: dict[str, Any] = {"type": "floor", "name": f"floor_{foot}", "foot": foot}
+        if planes is not None:
+            raw["planes"] = copy.deepcopy(planes)
+        out.append(terms.build("inequality", raw, where))
+    if not any(t.type == "contact_wrench" for t in given):
+        out.append(terms.build("inequality", {"type": "contact_wrench",
+                                              "name": "contact_wrench"}, where))
+    return tuple(out)
 
 
 def _posture(raw: Mapping[str, Any], robot: RobotSpec, joints: Sequence[str],

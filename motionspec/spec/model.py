@@ -66,6 +66,8 @@ class RobotSpec:
     torque_limits: dict[str, float] = field(default_factory=dict)
     frames: tuple[FrameSpec, ...] = ()
     urdf_package: PackagedFile | None = None
+    #: Coulomb friction coefficient of the soles on the ground (``friction:``), or None.
+    friction: float | None = None
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,19 @@ class PostureSpec:
 
     start: dict[str, float] | None = None
     end: dict[str, float] | None = None
+
+
+@dataclass(frozen=True)
+class GroundSpec:
+    """The task's ``ground:``: the planes whose upper envelope is the floor (dicts of
+    ``x, y, z`` in m and ``pitch, roll`` in rad, the support sole frame; default the support
+    sole's plane) and the friction coefficient that overrides the robot file's (or None).
+
+    A task has no GroundSpec (``TaskSpec.ground`` is None) when it says ``ground: none``.
+    """
+
+    planes: tuple[dict[str, float], ...] = ({},)
+    friction: float | None = None
 
 
 @dataclass(frozen=True)
@@ -183,3 +198,5 @@ class TaskSpec:
     #: by hand reaches planning. None: the installed plugins (entry points).
     registries: Any = field(default=None, compare=False, repr=False)
     posture: PostureSpec = field(default_factory=PostureSpec)
+    #: The floor and the contact wrench cone (``ground:``); None for ``ground: none``.
+    ground: GroundSpec | None = field(default_factory=GroundSpec)

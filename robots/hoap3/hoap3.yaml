@@ -16,6 +16,11 @@ feet:
   right: {frame: R_SOLE, x: [-0.054, 0.054], y: [-0.0365, 0.0365]}
   left: {frame: L_SOLE, x: [-0.054, 0.054], y: [-0.0365, 0.0365]}
 
+# Coulomb friction of the soles on the floor, for the contact wrench cone (contact_wrench).
+# ASSUMED: no source gives the HOAP-3's; 0.8 is a rubber sole on a hard floor (a MuJoCo run
+# of the bundled plans needed at most 0.04). A task's `ground: {friction}` overrides it.
+friction: 0.8
+
 # Joint groups, each chain listed from the body outwards. An entry is a URDF joint or the name
 # of another group.
 groups:
