@@ -27,18 +27,22 @@ targets:
 cost:
   - {type: torque_squared, weight: 1.0}
 equalities:
+  # The kicking sole lifts off and touches down flat on the floor (height, roll, pitch 0; at
+  # rest there by the basis).
+  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
   - {name: kick_start, type: frame_position, frame: left_sole, at: 0.0,
-     value: {x: 0.0, y: 23.7 cm, z: 0.0}}
+     value: {x: 0.0, y: 23.7 cm}}
   - {name: kick_start_flat, type: frame_orientation, frame: left_sole, at: 0.0,
-     value: {roll: 0, pitch: 0, yaw: 0}}
+     value: {yaw: 0}}
   - {name: ball_contact, type: frame_position, frame: left_sole, at: 0.5,
      value: {x: ball.x, y: 23.7 cm, z: ball.height}}
   - {name: kick_speed, type: frame_velocity, frame: left_sole, at: 0.5,
      value: {x: 1.0 m/s, y: 0.0, z: 0.0}}
+  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
   - {name: kick_end, type: frame_position, frame: left_sole, at: 1.0,
-     value: {x: 0.0, y: 23.7 cm, z: 0.0}}
+     value: {x: 0.0, y: 23.7 cm}}
   - {name: kick_end_flat, type: frame_orientation, frame: left_sole, at: 1.0,
-     value: {roll: 0, pitch: 0, yaw: 0}}
+     value: {yaw: 0}}
 inequalities:
   # The URDF's limits, hip yaws narrowed to +-10 deg (as in tasks/hoap3_kick.yaml):
   # left to their +-158 deg, the optimiser twists the pelvis 40 deg over both feet and kicks
@@ -51,6 +55,11 @@ inequalities:
   # each side (certified against the whole rectangle), else the optimum presses the ZMP on
   # the bound and `motionspec inflate` finds no box around it (delta 0).
   - {type: zmp, reserve: 0.2}
+  # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
+  # 1 cm of clearance through the middle of the motion, as the HOAP-3 kick does.
+  - {name: swing_clearance, type: frame_clearance, frame: left_sole, min: 1 cm, during: [0.2, 0.8],
+     points: [[-8.5 cm, -2.5 cm, 0], [-8.5 cm, 2.5 cm, 0], [8.5 cm, -2.5 cm, 0],
+              [8.5 cm, 2.5 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}
 inflate:                            # `motionspec inflate plan.json -o box.json`

@@ -10,7 +10,7 @@
 # The robot stands on its right foot (the fixed reference body) and kicks with the left one.
 # Positions and velocities are in the z-up right sole frame R_SOLE: x forward, y left,
 # z up, origin at the sole centre. The left sole starts and ends 11 cm to the left of the
-# right one, on the ground, and meets the ball half-way through the motion, 1 cm ahead and
+# right one, flat on the floor, and meets the ball half-way through the motion, 1 cm ahead and
 # 3 cm high, moving forward at 0.6 m/s. `motionspec replan --set ball.x=...` moves the ball.
 name: hoap3_kick
 robot: ../robots/hoap3/hoap3.yaml
@@ -28,18 +28,19 @@ targets:
 cost:
   - {type: torque_squared, weight: 1.0}
 equalities:
-  # The kicking sole lifts off and touches down flat on the floor (height, roll, pitch 0:
-  # `foot_on_floor`; it is at rest there by the basis), 11 cm left of the support sole.
-  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
   - {name: kick_start, type: frame_position, frame: L_SOLE, at: 0.0,
      value: {x: 0.0, y: 11 cm}}
   - {name: ball_contact, type: frame_position, frame: L_SOLE, at: 0.5,
      value: {x: ball.x, z: ball.height}}
   - {name: kick_speed, type: frame_velocity, frame: L_SOLE, at: 0.5,
      value: {x: 0.6 m/s, y: 0.0, z: 0.0}}
-  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
   - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
      value: {x: 0.0, y: 11 cm}}
+  # The kicking sole lifts off and touches down flat on the floor (height, roll and pitch 0;
+  # at rest there by the basis). Fixing only its centre's height, the optimum pitched it by
+  # 19-22 deg, a sole corner 21-23 mm below the floor.
+  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
+  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
 inequalities:
   - {type: joint_position,           # limits from the robot file / URDF, hip yaws narrowed
      limits: {WAIST_L_LR_joint: [-10 deg, 10 deg], WAIST_R_LR_joint: [-10 deg, 10 deg]}}
@@ -51,7 +52,7 @@ inequalities:
   # drags a corner along it (within 1 mm of the ground 60 % of the motion), which a physics
   # engine turns into contact forces that throw the robot: the swing keeps 1 cm of clearance
   # through the middle of the motion, as the step does.
-  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.3, 0.7],
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.2, 0.8],
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
               [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t

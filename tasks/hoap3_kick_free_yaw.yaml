@@ -26,19 +26,29 @@ targets:
 cost:
   - {type: torque_squared, weight: 1.0}
 equalities:
+  # The kicking sole lifts off and touches down flat on the floor (height, roll, pitch 0; at
+  # rest there by the basis).
+  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
   - {name: kick_start, type: frame_position, frame: L_SOLE, at: 0.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
   - {name: ball_contact, type: frame_position, frame: L_SOLE, at: 0.5,
      value: {x: ball.x, z: ball.height}}
   - {name: kick_speed, type: frame_velocity, frame: L_SOLE, at: 0.5,
      value: {x: 0.6 m/s, y: 0.0, z: 0.0}}
+  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
   - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
 inequalities:
   - {type: joint_position}          # limits from the robot file / URDF
   - {type: joint_velocity}
   - {type: joint_torque}
   - {type: zmp}                     # inside the right sole rectangle
+  # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
+  # 1 cm of clearance through the middle of the motion (on the floor alone the optimum drags a
+  # sole corner along the ground, which a physics engine turns into a fall).
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.2, 0.8],
+     points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
+              [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t
 solver: {max_iter: 500, tol: 1.0e-8}
 inflate:                            # `motionspec inflate plan.json -o box.json`

@@ -24,14 +24,15 @@ targets:
 cost:
   - {type: torque_squared}
 equalities:
-  - {name: lift_off, type: frame_position, frame: L_SOLE, at: 0.0,
-     value: {x: -4 cm, y: 11 cm, z: 0.0}}
-  - {name: lift_off_flat, type: frame_orientation, frame: L_SOLE, at: 0.0,
-     value: {roll: 0, pitch: 0, yaw: 0}}
-  - {name: landing, type: frame_position, frame: L_SOLE, at: 1.0,
-     value: {x: landing.x, y: 11 cm, z: landing.z}}
-  - {name: landing_flat, type: frame_orientation, frame: L_SOLE, at: 1.0,
-     value: {roll: 0, pitch: landing.pitch, yaw: 0}}
+  # Flat on the floor at lift-off; on the landing surface (height landing.z, pitch
+  # landing.pitch) at touch-down: `foot_on_floor`. Where, and the yaw: the rows below.
+  - {name: lift_off_floor, type: foot_on_floor, foot: left, at: 0.0}
+  - {name: lift_off, type: frame_position, frame: L_SOLE, at: 0.0, value: {x: -4 cm, y: 11 cm}}
+  - {name: lift_off_flat, type: frame_orientation, frame: L_SOLE, at: 0.0, value: {yaw: 0}}
+  - {name: landing_floor, type: foot_on_floor, foot: left, at: 1.0,
+     z: landing.z, pitch: landing.pitch}
+  - {name: landing, type: frame_position, frame: L_SOLE, at: 1.0, value: {x: landing.x, y: 11 cm}}
+  - {name: landing_flat, type: frame_orientation, frame: L_SOLE, at: 1.0, value: {yaw: 0}}
 inequalities:
   # Position and velocity reserves as in the step (they are exact for all t: B-spline hulls).
   # The swing knee stays bent (>= 20 deg): a straight landing leg is a singular posture in
@@ -43,12 +44,9 @@ inequalities:
   - {type: joint_torque,
      limits: {R_LAA_R_LFE_joint: 2.0 N m, R_LFE_R_KN_joint: 3.0 N m}}
   - {type: zmp, y: [-1.0 cm, 1.0 cm]}
-  # The left sole's four corners: at most 0.2 mm below the ground while it lifts off, then
-  # 1 cm to 10 cm up through the middle of the swing. The landing is the equalities' business
-  # (on a slope, the ground ahead is not the support sole's plane).
-  - {name: lift_off_clearance, type: frame_clearance, frame: L_SOLE, min: -0.2 mm,
-     during: [0, 0.3], points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0],
-                                [5.4 cm, -3.65 cm, 0], [5.4 cm, 3.65 cm, 0]]}
+  # The floor (the left sole's corners on or above the ground, `ground:`) and the contact
+  # wrench cone are added by default; the swing keeps its four corners 1 cm to 10 cm up
+  # through the middle of the motion.
   - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
      during: [0.3, 0.7], reserve: 0.03,
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],

@@ -52,20 +52,20 @@ def cwc_rows(wrench: ca.SX, half_x: float, half_y: float, mu: float
 
     for sign in (1.0, -1.0):
         s = "+" if sign > 0 else "-"
-        add(sign * fx - mu * fz, f"{s}fx <= mu fz", "friction")
-        add(sign * fy - mu * fz, f"{s}fy <= mu fz", "friction")
-        add(sign * tx - half_y * fz, f"{s}tau_x <= Y fz", "tilt")
-        add(sign * ty - half_x * fz, f"{s}tau_y <= X fz", "tilt")
+        add(sign * fx - mu * fz, f"{s}fx - mu fz", "friction")
+        add(sign * fy - mu * fz, f"{s}fy - mu fz", "friction")
+        add(sign * tx - half_y * fz, f"{s}tau_x - Y fz", "tilt")
+        add(sign * ty - half_x * fz, f"{s}tau_y - X fz", "tilt")
     reach = mu * (half_x + half_y) * fz
     for s1 in (1.0, -1.0):
         for s2 in (1.0, -1.0):
             tag = f"[{'+' if s1 > 0 else '-'}{'+' if s2 > 0 else '-'}]"
             # tau_z >= tau_min: s1 (Y fx - mu tx) + s2 (X fy - mu ty) - mu (X + Y) fz <= tau_z
             add(s1 * (half_y * fx - mu * tx) + s2 * (half_x * fy - mu * ty) - reach - tz,
-                f"tau_z >= tau_min {tag}", "yaw")
+                f"tau_min - tau_z {tag}", "yaw")
             # tau_z <= tau_max: tau_z + s1 (Y fx + mu tx) + s2 (X fy + mu ty) <= mu (X + Y) fz
             add(tz + s1 * (half_y * fx + mu * tx) + s2 * (half_x * fy + mu * ty) - reach,
-                f"tau_z <= tau_max {tag}", "yaw")
+                f"tau_z - tau_max {tag}", "yaw")
     return rows, labels, kinds
 
 

@@ -177,6 +177,36 @@ def _build_term(spec: TermSpec, section: str, ctx: BuildContext, want: str,
     return cls(spec, ctx)
 
 
+def _check_standing(task: TaskSpec, robot: RobotModel) -> None:
+    """A ``posture:`` end that fixes every planned joint must be able to stand: the centre
+    of mass over the support sole (else no motion starts or ends there at rest)."""
+    from motionspec.robot.balance import standing_problem
+
+    foot = task.robot.feet[task.support]
+    for end in ("start", "end"):
+        angles = getattr(task.posture, end)
+        if angles is None or set(task.joints) - set(angles):
+            continue  # some planned joint is free there: the optimiser places the CoM
+        problem = standing_problem(robot, angles, foot)
+        if problem is not None:
+            raise SpecError(Origin(str(task.file), _line_of(task, ("posture", end)),
+                                   f"posture.{end}"),
+                            f"the robot cannot stand at this posture: {problem}",
+                            f"use posture.{end}: free, or angles that put the centre of mass "
+                            f"over the {task.support} sole")
+
+
+def _line_of(task: TaskSpec, path: tuple[str, ...]) -> int | None:
+    """The task file's line of ``path`` (None if the file cannot be read again)."""
+    from motionspec.spec.yaml_io import load_yaml_file
+
+    try:
+        _, lines = load_yaml_file(task.file)
+    except Exception:  # the task may live only inside a result file now
+        return None
+    return lines.line_of(path)
+
+
 def compile_task(task: TaskSpec,
                  registries: registry.TermRegistries | None = None) -> Problem:
     """Load the robot, re-root the dynamics at the support sole and build every term.
@@ -204,6 +234,7 @@ def compile_task(task: TaskSpec,
                                 f"{angle:.6g} rad is outside the joint's limits "
                                 f"[{lo:.6g}, {hi:.6g}] rad",
                                 "a bare number is in rad: give a unit, e.g. 10 deg")
+    _check_standing(task, robot)
     for term in inequalities:
         term.planning_bounds(0.0)  # a reserve it cannot honour fails here, not at solve time
     for eq in equalities:

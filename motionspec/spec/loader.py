@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import difflib
 import hashlib
+import importlib
 import os
 import re
 import warnings
@@ -1176,11 +1177,21 @@ def _ground(raw: Any) -> GroundSpec | None:
     return GroundSpec(planes, None if friction is None else float(friction))
 
 
+#: The terms ``ground:`` adds, motionspec's own whatever the registry: type -> class.
+_GROUND_TERMS = {"floor": "motionspec.constraints.floor:Floor",
+                 "contact_wrench": "motionspec.constraints.contact_wrench:ContactWrench"}
+
+
 def _ground_terms(terms: _Terms, data: Mapping[str, Any], given: Sequence[TermSpec],
                   support: str) -> tuple[TermSpec, ...]:
     """The terms ``ground:`` adds: a ``floor`` for every foot but the support and the
     support sole's ``contact_wrench``, each unless the task writes its own (a task's
     ``floor`` for a foot, windowed say, replaces that foot's default)."""
+    registry = terms.registries["inequality"]
+    for name, where_from in _GROUND_TERMS.items():
+        if name not in registry:  # a registry of the caller's own: the ground's are built-in
+            module, cls = where_from.split(":")
+            registry.register(name, getattr(importlib.import_module(module), cls))
     raw_ground = data.get("ground", {})
     planes = raw_ground.get("planes") if isinstance(raw_ground, Mapping) else None
     have_floor = {t.params.get("foot") for t in given if t.type == "floor"}

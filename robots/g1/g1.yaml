@@ -22,6 +22,11 @@ frames:
   - {name: left_sole, parent: left_ankle_roll_link, xyz: [0.035, 0.0, -0.035], rpy: [0, 0, 0]}
 
 # Sole rectangle around the sole frame's origin: x in [-0.05, 0.12] - 0.035, y in +-0.025.
+# Coulomb friction of the soles on the floor, for the contact wrench cone (contact_wrench).
+# ASSUMED, as the HOAP-3's: a rubber sole on a hard floor. A task's `ground: {friction}`
+# overrides it.
+friction: 0.8
+
 feet:
   right: {frame: right_sole, x: [-0.085, 0.085], y: [-0.025, 0.025]}
   left: {frame: left_sole, x: [-0.085, 0.085], y: [-0.025, 0.025]}

@@ -24,14 +24,18 @@ targets:
 cost:
   - {type: torque_squared}
 equalities:
+  # The kicking sole lifts off and touches down flat on the floor (height, roll, pitch 0; at
+  # rest there by the basis).
+  - {name: lift_off, type: foot_on_floor, foot: left, at: 0.0}
   - {name: kick_start, type: frame_position, frame: L_SOLE, at: 0.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
   - {name: ball_contact, type: frame_position, frame: L_SOLE, at: 0.5,
      value: {x: ball.x, y: ball.y, z: ball.height}}
   - {name: kick_speed, type: frame_velocity, frame: L_SOLE, at: 0.5,
      value: {x: 0.6 m/s, y: 0.0, z: 0.0}}
+  - {name: touch_down, type: foot_on_floor, foot: left, at: 1.0}
   - {name: kick_end, type: frame_position, frame: L_SOLE, at: 1.0,
-     value: {x: 0.0, y: 11 cm, z: 0.0}}
+     value: {x: 0.0, y: 11 cm}}
 inequalities:
   - {type: joint_position}
   - {type: joint_velocity}
@@ -52,6 +56,12 @@ inequalities:
     pairs: [[swing_foot, support_shin], [swing_foot, support_foot]]
     min_distance: 5 mm
     plan_margin: 2 mm                 # planned 7 mm apart: room for the inflated box
+  # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
+  # 1 cm of clearance through the middle of the motion (on the floor alone the optimum drags a
+  # sole corner along the ground, which a physics engine turns into a fall).
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.2, 0.8],
+     points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
+              [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}
 solver: {max_iter: 500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
 inflate:
