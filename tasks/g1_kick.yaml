@@ -57,7 +57,8 @@ inequalities:
   - {type: zmp, reserve: 0.2}
   # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
   # 1 cm of clearance through the middle of the motion, as the HOAP-3 kick does.
-  - {name: swing_clearance, type: frame_clearance, frame: left_sole, min: 1 cm, during: [0.2, 0.8],
+  - {name: swing_clearance, type: frame_clearance, frame: left_sole, min: 1 cm, max: 10 cm,
+     during: [0.2, 0.8], reserve: 0.03,
      points: [[-8.5 cm, -2.5 cm, 0], [-8.5 cm, 2.5 cm, 0], [8.5 cm, -2.5 cm, 0],
               [8.5 cm, 2.5 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t

@@ -51,8 +51,10 @@ inequalities:
   # contact wrench cone are added by default (`ground:`). On the floor alone the optimum
   # drags a corner along it (within 1 mm of the ground 60 % of the motion), which a physics
   # engine turns into contact forces that throw the robot: the swing keeps 1 cm of clearance
-  # through the middle of the motion, as the step does.
-  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.2, 0.8],
+  # over [0.2, 0.8] (over [0.3, 0.7] the sole lands early in MuJoCo, 4.9 mm off its target).
+  # It binds at the ball: `reserve` plans 1.27 cm, so that `inflate` has room to grow into.
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
+     during: [0.2, 0.8], reserve: 0.03,
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
               [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}   # grid solve, then certified over all t

@@ -104,18 +104,22 @@ def test_step_lifts_off_and_lands_flat_where_the_task_says(step):
     np.testing.assert_allclose(land.rotation, np.eye(3), atol=1e-6)
 
 
-def test_step_keeps_the_clearance_its_windows_name(step):
-    """frame_clearance with `during`: at most 0.2 mm into the ground while lifting off
-    (s <= 0.3), at least 1 cm up from s = 0.3 to 0.7; nothing asked of the landing phase."""
+def test_step_keeps_the_floor_and_the_clearance_its_window_names(step):
+    """The default floor: every corner of the swing sole on or above the ground for all t
+    (the planner keeps 0, the certificate -0.1 mm); frame_clearance with `during`: at least
+    1 cm up from s = 0.3 to 0.7."""
     path, doc = step
-    lift = _corner_heights(doc, path, np.linspace(0.0, 0.3, 61))
+    whole = _corner_heights(doc, path, np.linspace(0.0, 1.0, 401))
     swing = _corner_heights(doc, path, np.linspace(0.3, 0.7, 81))
-    assert lift.min() >= -0.0002
+    assert whole.min() >= -1e-6  # 0 up to the solver's tolerance at lift-off and landing
     assert swing.min() >= 0.01
     assert swing.max() <= 0.10
     # The window matters: at lift-off the sole is on the ground, far below 1 cm.
-    assert lift[0].max() == pytest.approx(0.0, abs=1e-6)
+    assert whole[0].max() == pytest.approx(0.0, abs=1e-6)
     assert doc["margins"]["dense"]["clearance"]["worst_margin"] > 0
+    assert doc["margins"]["dense"]["floor"]["worst_margin"] > 0
+    names = {c["component"] for c in doc["certificate"]["constraints"]}
+    assert any(n.startswith("L_SOLE.height") for n in names)  # the floor was certified
 
 
 def test_step_inflates_to_a_certified_box(step_box):

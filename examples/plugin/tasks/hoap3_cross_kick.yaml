@@ -59,7 +59,8 @@ inequalities:
   # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
   # 1 cm of clearance through the middle of the motion (on the floor alone the optimum drags a
   # sole corner along the ground, which a physics engine turns into a fall).
-  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, during: [0.2, 0.8],
+  - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
+     during: [0.2, 0.8], reserve: 0.03,
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
               [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}
