@@ -61,7 +61,8 @@ def test_validate_the_kick() -> None:
     assert f"support {task['support']} ({robot['feet'][task['support']]['frame']})" in line
     assert f"{n_joints} planned joints" in line and f"{n_x} parameters" in line
     assert f"{len(task['equalities'])} equalities" in line
-    assert f"{len(task['inequalities'])} inequalities" in line
+    # the task's own inequalities plus those ground: adds (floor_left, contact_wrench)
+    assert f"{len(task['inequalities']) + 2} inequalities" in line
     assert run.stderr == ""
 
 

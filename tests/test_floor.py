@@ -272,9 +272,11 @@ def test_a_posture_that_cannot_stand_is_refused_before_solving(tmp_path, monkeyp
     for command in (["validate", str(path)], ["plan", str(path), "-o", str(tmp_path / "p.json")]):
         run = CliRunner().invoke(app, command)
         assert run.exit_code == 2, run.stdout
-        lines = run.stderr.strip().splitlines()
-        assert len(lines) == 1, run.stderr
+        # plan says what it builds first (progress lines); the error is one line
+        lines = [x for x in run.stderr.strip().splitlines() if x.startswith("error")]
+        assert len(lines) == 1 and run.stderr.strip().endswith(lines[0]), run.stderr
         line = lines[0]
+        assert "solving" not in run.stderr
         assert f"{path}:" in line and "posture.start" in line and "centre of mass" in line
         assert "R_SOLE" in line and "use posture.start: free" in line
     assert not (tmp_path / "p.json").exists()

@@ -66,7 +66,7 @@ def test_the_nlp_keeps_only_equalities_the_box_moves(replanner: Replanner) -> No
     # The middle coefficients shape the motion around s = 0.5 only: the foot on the ground
     # at s = 0 and s = 1 does not depend on them.
     assert moving == {"ball_contact", "kick_speed"}
-    assert static == {"kick_start", "kick_end"}
+    assert static == {"kick_start", "kick_end", "lift_off", "touch_down"}
     assert replanner.target_names == ("ball.height", "ball.x")
     assert len(replanner.index) == 6
 
