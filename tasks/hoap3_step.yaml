@@ -44,9 +44,14 @@ inequalities:
   - {type: joint_velocity, reserve: 0.03}
   - {type: joint_torque, reserve: 0.03}
   - {type: zmp, reserve: 0.1}
-  # The floor (the left sole's corners on or above the ground, `ground:`) and the contact
-  # wrench cone are added by default; the swing keeps its four corners 1 cm to 10 cm up
-  # through the middle of the motion.
+  # The contact wrench cone is added by default (`ground:`), and so would the floor over the
+  # whole motion; this floor replaces it. The left sole's corners stay on or above the
+  # support plane through lift-off and the swing, s <= 0.8; at s = 1 the landing rows put
+  # the sole on the target surface (landing.z, landing.pitch: on a slope it is not the
+  # support plane), and a box of landing postures could not keep a flat landing's corners
+  # within the floor's 0.1 mm (its re-plans would not reach 5.6 cm or the slope).
+  - {name: floor_left, type: floor, foot: left, during: [0, 0.8]}
+  # The swing keeps its four corners 1 cm to 10 cm up through the middle of the motion.
   - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
      during: [0.3, 0.7], reserve: 0.03,
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],

@@ -118,7 +118,10 @@ def test_valid_task_terms() -> None:
     assert str(contact.origin).endswith("kick.yaml:15: equalities[1]")
     assert velocity.params["value"] == {"x": pytest.approx(0.6), "y": 0.0, "z": 0.0}
     assert all(isinstance(v, float) for v in velocity.params["value"].values())
-    position, speed, torque, zmp = task.inequalities
+    position, speed, torque, zmp, *ground = task.inequalities
+    # ground: (default) adds the floor of the other foot and the support's contact wrench
+    assert [(t.type, t.name) for t in ground] == [("floor", "floor_left"),
+                                                   ("contact_wrench", "contact_wrench")]
     assert position.params == {} and zmp.params == {}
     assert speed.params == {"limits": {"R_KNEE_joint": pytest.approx(math.pi)}}  # 180 deg/s
     assert torque.params == {"limits": {"R_HIP_joint": 2.5}}
@@ -135,7 +138,11 @@ def test_defaults_when_sections_are_omitted(workspace: Path) -> None:
     assert task.basis == BasisSpec()
     assert task.backend == BackendSpec()
     assert task.solver == SolverSpec()
-    assert task.costs == task.equalities == task.inequalities == ()
+    assert task.costs == task.equalities == ()
+    # The ground's terms (the floor of every other foot, the contact wrench) are the only
+    # inequalities of a task that lists none; `ground: none` drops them too.
+    assert {t.type for t in task.inequalities} == {"floor", "contact_wrench"}
+    assert load(write_task(workspace, MINIMAL + "ground: none\n")).inequalities == ()
     assert task.targets == {} and task.target_kinds == {}
     assert task.joints == ("R_HIP_joint", "R_KNEE_joint")
     assert task.duration == DurationSpec(1.0, 0.5, 2.0)
