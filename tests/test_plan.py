@@ -32,6 +32,9 @@ TARGETS: dict[tuple[float, str, str], float] = {
     (0.5, "position", "x"): 0.01, (0.5, "position", "z"): 0.03,
     (0.5, "velocity", "x"): 0.6, (0.5, "velocity", "y"): 0.0, (0.5, "velocity", "z"): 0.0,
     (1.0, "position", "x"): 0.0, (1.0, "position", "y"): 0.11, (1.0, "position", "z"): 0.0,
+    # foot_on_floor at lift-off and touch-down: the sole flat, besides its height 0
+    (0.0, "orientation", "roll"): 0.0, (0.0, "orientation", "pitch"): 0.0,
+    (1.0, "orientation", "roll"): 0.0, (1.0, "orientation", "pitch"): 0.0,
 }
 EQ_TOL = 1e-6  # m and m/s
 
@@ -60,6 +63,15 @@ class _Kinematics:
         self.iv = [self.model.idx_vs[self.model.getJointId(j)] for j in joints]
         self.support = self.model.getFrameId(doc["robot"]["support_frame"])
         self.foot = self.model.getFrameId("L_SOLE")
+
+    def rpy(self, s: float) -> np.ndarray:
+        """Roll, pitch, yaw (rad) of L_SOLE relative to the support frame."""
+        q_j, _, _ = joint_state(self.doc, np.array([s]))
+        q = self.q0.copy()
+        q[self.iq] = q_j[:, 0]
+        pin.framesForwardKinematics(self.model, self.data, q)
+        rel = self.data.oMf[self.support].rotation.T @ self.data.oMf[self.foot].rotation
+        return pin.rpy.matrixToRpy(rel)
 
     def at(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """Position (m) and velocity (m/s) of L_SOLE relative to, and in, the support frame."""
@@ -107,6 +119,8 @@ def test_equalities_hold_independently(kick_plan) -> None:
         for i, axis in enumerate("xyz"):
             got[(s, "position", axis)] = float(p[i])
             got[(s, "velocity", axis)] = float(v[i])
+        roll, pitch, _ = kin.rpy(s)
+        got[(s, "orientation", "roll")], got[(s, "orientation", "pitch")] = roll, pitch
     for key, target in TARGETS.items():
         assert abs(got[key] - target) <= EQ_TOL, f"{key}: {got[key]:.9f} != {target}"
 
@@ -192,7 +206,9 @@ def test_inequalities_hold_on_the_grid(kick_plan, motion) -> None:
     doc = kick_plan.doc
     s = np.asarray(doc["backend"]["samples"])
     # backend: {points: 50}; a certified plan may add instants where it re-solved.
-    np.testing.assert_array_equal(s[:50], np.linspace(0.0, 1.0, 50))
+    # The grid is split at the window edges (the swing clearance's during: [0.2, 0.8]).
+    grid = np.union1d(np.linspace(0.0, 1.0, 50), [0.2, 0.8])
+    np.testing.assert_array_equal(s[:len(grid)], grid)
     assert np.all((s >= 0.0) & (s <= 1.0))
     np.testing.assert_allclose(s, kick_plan.result.samples, rtol=0, atol=0)
     for family, (values, ranges) in _families(doc, motion, s).items():

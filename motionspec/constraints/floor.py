@@ -186,9 +186,11 @@ class FootOnFloor(Equality):
         # A clamped basis with zero velocity at this end makes the velocity rows identically
         # 0: IPOPT would see zero rows of the Jacobian (rank deficient), so they are left out.
         self.velocity = 1 not in zero
-        names = [f"{self.frame}.z", f"{self.frame}.roll", f"{self.frame}.pitch"]
+        names = [f"{self.frame}.position.z", f"{self.frame}.orientation.roll",
+                 f"{self.frame}.orientation.pitch"]
         if self.velocity:
-            names += [f"{self.frame}.{k}.{a}" for k in ("v", "w") for a in "xyz"]
+            names += [f"{self.frame}.{k}.{a}" for k in ("velocity", "angular_velocity")
+                      for a in "xyz"]
             self.entries += [0.0] * 6
         self.components = tuple(names)
 
