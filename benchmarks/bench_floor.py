@@ -9,7 +9,8 @@ equalities and clearance, no ``floor`` and no ``contact_wrench`` terms), alterna
 run a fresh ``motionspec plan`` process on a warm kernel cache (both tasks are planned once
 first, with ``solver.compile: always``, so the timed runs load compiled kernels). Prints per
 variant the median wall time of the whole command, IPOPT's solve time, the certificate's
-time and intervals, cost and T, and the ratio with / without (target <= 1.5).
+time and intervals, IPOPT's iterations, cost and T, and the ratio with / without (target
+<= 1.5).
 """
 
 from __future__ import annotations
@@ -49,11 +50,13 @@ def run(task: Path, out: Path) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"{task}: exit {proc.returncode}\n{text[-2000:]}")
     cost = re.search(r"cost ([0-9.eE+-]+), T = ([0-9.]+) s", text)
+    iterations = re.search(r"in (\d+) iterations", text)
     solve = re.search(r"solve ([0-9.]+) s", text)
     cert = re.search(r"certificate \((\w+), (\d+) intervals, (\d+) round\(s\), ([0-9.]+) s\)",
                      text)
-    assert cost and solve and cert, text[-2000:]
+    assert cost and solve and cert and iterations, text[-2000:]
     return {"wall": wall, "cost": float(cost.group(1)), "T": float(cost.group(2)),
+            "iterations": int(iterations.group(1)),
             "solve": float(solve.group(1)), "intervals": int(cert.group(2)),
             "rounds": int(cert.group(3)), "certify": float(cert.group(4))}
 
@@ -79,13 +82,14 @@ def main() -> None:
                 results[name].append(run(task, folder / "plan.json"))
                 print(f"repeat {k + 1} {name}: {results[name][-1]}", flush=True)
     print(f"\n{'variant':30s} {'wall s':>8s} {'solve s':>8s} {'certify s':>9s} "
-          f"{'intervals':>9s} {'rounds':>6s} {'cost':>8s} {'T s':>7s}")
+          f"{'intervals':>9s} {'rounds':>6s} {'iters':>5s} {'cost':>8s} {'T s':>7s}")
     medians = {}
     for name, rows in results.items():
         med = {key: statistics.median(r[key] for r in rows) for key in rows[0]}
         medians[name] = med
         print(f"{name:30s} {med['wall']:8.2f} {med['solve']:8.2f} {med['certify']:9.2f} "
-              f"{med['intervals']:9.0f} {med['rounds']:6.0f} {med['cost']:8.4f} {med['T']:7.4f}")
+              f"{med['intervals']:9.0f} {med['rounds']:6.0f} {med['iterations']:5.0f} "
+              f"{med['cost']:8.4f} {med['T']:7.4f}")
     with_, without = medians.values()
     ratio = with_["wall"] / without["wall"]
     print(f"\nratio of median wall times: {ratio:.2f} (target <= {TARGET}): "

@@ -127,6 +127,25 @@ class Floor(Inequality):
         n = len(self.components)
         self.lower, self.upper = np.full(n, -self.tolerance), np.full(n, np.inf)
 
+    @property
+    def pinned(self) -> tuple[float, ...]:
+        """Instants where the task's ``foot_on_floor`` puts this foot on the floor: there
+        every corner is exactly at 0, fixed by that equality."""
+        foot = self.spec.params.get("foot")
+        return tuple(float(t.params["at"]) for t in self.ctx.task.equalities
+                     if t.type == "foot_on_floor" and t.params.get("foot") == foot)
+
+    def active(self, s: np.ndarray) -> np.ndarray:
+        """The window, less the instants a ``foot_on_floor`` pins: there the four corner
+        rows would repeat the equality's three (height, roll, pitch) as active bounds, a
+        rank-deficient set that slows IPOPT down; the certificate, which proves every
+        interval of the window including those instants, is unchanged."""
+        out = super().active(s)
+        s = np.asarray(s, dtype=float)
+        for at in self.pinned:
+            out &= s != at
+        return out
+
     def planning_bounds(self, safety: float) -> tuple[np.ndarray, np.ndarray]:
         """The planner keeps every height >= ``plan_margin`` (default 0: on or above the
         ground), the tolerance being only the certificate's room at the contact instants."""
