@@ -192,15 +192,17 @@ def test_inflate_max_pieces_option_rejects_bad_values(kick_plan, tmp_path, value
 
 
 def test_inflate_max_pieces_option_bounds_each_check(kick_plan, tmp_path) -> None:
-    """``--max-pieces`` replaces the task's budget (4,000): with 150, checks stop undecided
-    where the task's budget decides them, and the box is no larger."""
+    """``--max-pieces`` replaces the task's budget (4,000): with 100, checks stop undecided
+    where the task's budget decides them, and the box is no larger. (The kick on the floor:
+    the task budget's largest check of this two-parameter box takes 366 pieces, more than
+    3 x 100; the kick before the floor took more than 3 x 150.)"""
     from typer.testing import CliRunner
 
     from motionspec.cli import app
     from motionspec.result import read_json
 
     boxes = {}
-    for budget in (None, 150):
+    for budget in (None, 100):
         out = tmp_path / f"box-{budget}.json"
         extra = [] if budget is None else ["--max-pieces", str(budget)]
         run = CliRunner().invoke(app, ["inflate", str(kick_plan.path), "--parameters",
@@ -208,11 +210,11 @@ def test_inflate_max_pieces_option_bounds_each_check(kick_plan, tmp_path) -> Non
                                        "-o", str(out)])
         assert run.exit_code == 0, run.stderr
         boxes[budget] = read_json(out)["inflate"]
-    small, task = boxes[150], boxes[None]
+    small, task = boxes[100], boxes[None]
     # A check stops after the breadth-first layer that reaches the budget: at most the
     # budget plus that layer (each piece of the one before split in two).
-    assert max(h["pieces"] for h in small["history"]) <= 3 * 150
-    assert max(h["pieces"] for h in task["history"]) > 3 * 150
+    assert max(h["pieces"] for h in small["history"]) <= 3 * 100
+    assert max(h["pieces"] for h in task["history"]) > 3 * 100
     assert any(h["status"] == "undecided" for h in small["history"])
     assert small["delta"] <= task["delta"]
     assert "--max-pieces raises" in run.stdout
