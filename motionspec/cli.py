@@ -33,8 +33,10 @@ app = typer.Typer(
 
 # soft_wrap: plain lines are never broken at the console width (tables still fit it), so a
 # message stays one line and a path in it stays whole.
-_err = Console(stderr=True, highlight=False, soft_wrap=True)
-_out = Console(highlight=False, soft_wrap=True)
+# emoji=False: rich would render "task.yaml:100: ..." as "task.yaml💯 ..." (":100:" is an
+# emoji code), which breaks the file:line of an error message.
+_err = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
+_out = Console(highlight=False, soft_wrap=True, emoji=False)
 
 
 def _fail(exc: MotionspecError) -> None:
