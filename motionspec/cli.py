@@ -36,8 +36,10 @@ app = typer.Typer(
 # message stays one line and a path in it stays whole.
 # No markup by default: joint and frame names such as tau[left_hip_yaw_joint] are printed as
 # they are (rich would read the brackets as tags and drop them); styled lines opt in and escape.
-_err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False)
-_out = Console(highlight=False, soft_wrap=True, markup=False)
+# emoji=False: rich would render "task.yaml:100: ..." as "task.yaml💯 ..." (":100:" is an
+# emoji code), which breaks the file:line of an error message.
+_err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
+_out = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
 
 
 def _fail(exc: MotionspecError) -> None:
