@@ -221,11 +221,12 @@ def test_show_draws_the_binding_rows(planned, tmp_path) -> None:
     assert max(float(d.max()) for _, d, _, _ in rows) > 0
 
 
-def test_the_binding_figure_draws_every_pointwise_term() -> None:
-    """Not only torque and ZMP: the step's clearance rows (its own terms, in their unit and
-    window) come out of the binding rows when they are the closest to their limits."""
+def test_the_binding_figure_draws_every_pointwise_term(kick_plan) -> None:
+    """Not only torque and ZMP: the kick's floor and swing clearance rows (its own terms, in
+    their unit and window) come out of the binding rows, the sole touching the floor at both
+    ends."""
     from motionspec.show.figures import _binding_rows, load
 
-    rows = _binding_rows(load(ROOT / "tests" / "data" / "sim" / "hoap3_step_plan.json"))
+    rows = _binding_rows(load(kick_plan.path))
     labels = [label for label, *_ in rows]
-    assert any(lb.startswith("L_SOLE.z[") and lb.endswith("(m)") for lb in labels), labels
+    assert any(lb.startswith("L_SOLE.") and lb.endswith("(m)") for lb in labels), labels

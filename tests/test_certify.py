@@ -144,8 +144,15 @@ def _limit_at(doc, joint, limit, folder, name):
     task = task_copy(folder, "- {type: joint_torque}",
                      f"- {{type: joint_torque, limits: {{{joint}: {limit!r} N m}}}}",
                      name=f"{name}.yaml")
+    from motionspec.contract import limit_terms
+    from motionspec.result import limits_of
+    from motionspec.sip.problem import compile_task
+    from motionspec.spec import load_task
+
     doc = copy.deepcopy(doc)
-    doc["limits"]["torque"][joint] = [-limit, limit]
+    problem = compile_task(load_task(task))
+    doc["limits"] = {**limits_of(problem), "terms": limit_terms(problem)}
+    assert doc["limits"]["torque"][joint] == [-limit, limit]
     doc["task"] |= {"file": task.name, "sha256": hashlib.sha256(task.read_bytes()).hexdigest(),
                     "spec": yaml.safe_load(task.read_text())}
     doc["robot"]["urdf"] = str(URDF)  # the copy lives in another folder than the plan

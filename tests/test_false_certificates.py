@@ -270,7 +270,8 @@ def test_every_casadi_operation_is_classified() -> None:
 
 
 def _one_joint_problem(folder: Path, cls: type, params: str, name: str):
-    """A task planning one joint (the left knee), whose only inequality is ``cls``."""
+    """A task planning one joint (the left knee), whose only inequality is ``cls`` (no
+    ground: the knee's test motion swings the foot through the floor)."""
     from conftest import ROBOT_FILE
 
     from motionspec.registry import Registry
@@ -285,6 +286,7 @@ basis: {{degree: 5, coefficients: 5, start: [velocity, acceleration],
         end: [velocity, acceleration]}}
 duration: {{initial: 1.0 s, min: 0.3 s, max: 3.0 s}}
 cost: [{{type: torque_squared}}]
+ground: none
 inequalities:
   - {{type: {cls.type}, {params}}}
 backend: {{name: taylor, points: 20, intervals: 40}}

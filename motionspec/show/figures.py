@@ -358,11 +358,16 @@ BINDING_NEAR = 0.01  # a row "binds" when it comes within this fraction of its s
 def _term_rows(data: ShowData, s: np.ndarray) -> list[tuple[str, np.ndarray, float, float]]:
     """(label, values, lower, upper) of the pointwise components of every term of the
     result's task other than torque and ZMP (clearances, regions, plugins: through the
-    task's own terms), each active in its window only."""
+    task's own terms), each active in its window only; none when the task cannot be rebuilt
+    as it was planned (torque and ZMP come from the file alone)."""
+    from motionspec.errors import SpecError
     from motionspec.evaluate import state_values
     from motionspec.verification import decision_of, problem_of
 
-    problem, _ = problem_of(data.doc, data.path)
+    try:
+        problem, _ = problem_of(data.doc, data.path)
+    except SpecError:  # the task changed or is gone: show draws from the file alone
+        return []
     values = state_values(problem, decision_of(data.motion, str(data.path)).x, s)
     rows = []
     for term in problem.pointwise:
