@@ -151,10 +151,9 @@ def _corner_heights(robot, frame: str, foot, q_full: np.ndarray, support: str) -
 
 
 def test_floor_heights_against_pinocchio_and_the_old_kick_is_refused() -> None:
+    from motionspec import registry
     from motionspec.certification import certify
     from motionspec.verification import unproven_terms
-
-    from motionspec import registry
 
     problem = compile_task(load_task(KICK))
     floor = _term(problem, Floor)
