@@ -32,6 +32,26 @@ URDF = ROOT / "robots" / "hoap3" / "hoap3.urdf"
 RESULT_SCHEMA = ROOT / "schemas" / "result.schema.json"
 
 
+#: Modules whose tests plan, inflate, simulate or build an atlas end to end (each minutes on
+#: this machine). With the tests that read the session's kick plan they are marked ``e2e``:
+#: ``python -m pytest -m "not e2e"`` is the fast inner loop, the whole suite is CI's.
+E2E_MODULES = frozenset({
+    "test_atlas", "test_binding", "test_cache_trust", "test_certify", "test_cli", "test_com",
+    "test_false_certificates", "test_first_run", "test_floor", "test_g1", "test_hostile",
+    "test_inflate", "test_packaging", "test_plan", "test_plugin_package", "test_region",
+    "test_replan", "test_replan_fast", "test_show", "test_simulate", "test_solve_hints",
+    "test_step",
+})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the end-to-end tests ``e2e`` (see :data:`E2E_MODULES`)."""
+    for item in items:
+        module = item.module.__name__ if item.module is not None else ""
+        if module in E2E_MODULES or "kick_plan" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.e2e)
+
+
 @dataclass(frozen=True)
 class KickPlan:
     """What one ``motionspec plan`` of the kick left behind."""

@@ -12,12 +12,12 @@ from motionspec.sip.nlp import SAFETY
 from motionspec.sip.problem import compile_task
 from motionspec.spec import load_task
 
-CLEARANCE = "{type: frame_clearance, frame: L_SOLE, min: -1 cm"
+CLEARANCE = "{name: under_test, type: frame_clearance, frame: L_SOLE, min: -1 cm"
 
 
 def _term(tmp_path, extra: str, name: str = "task.yaml"):
     problem = compile_task(load_task(_task(tmp_path, CLEARANCE + extra + "}", name=name)))
-    (term,) = [t for t in problem.inequalities if t.type == "frame_clearance"]
+    (term,) = [t for t in problem.inequalities if t.spec.name == "under_test"]
     return term
 
 
