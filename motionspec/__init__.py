@@ -10,6 +10,7 @@ __version__ = "0.1.0"
 from motionspec.errors import (
     AtlasUnreachable,
     CacheWarning,
+    CertificateContradicted,
     MotionspecError,
     NotCertifiedError,
     PackagedFileError,
@@ -18,6 +19,7 @@ from motionspec.errors import (
     SolveError,
     SpecError,
     TargetUnreachable,
+    TransferError,
     UncertifiedPlanError,
     UnreachableError,
 )
@@ -67,6 +69,7 @@ def __getattr__(name: str):
 __all__ = [
     "AtlasUnreachable",
     "CacheWarning",
+    "CertificateContradicted",
     "MotionspecError",
     "NotCertifiedError",
     "PackagedFileError",
@@ -75,6 +78,7 @@ __all__ = [
     "SolveError",
     "SpecError",
     "TargetUnreachable",
+    "TransferError",
     "UncertifiedPlanError",
     "UnreachableError",
     "__version__",

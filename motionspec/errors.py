@@ -8,6 +8,7 @@ from typing import Any
 __all__ = [
     "AtlasUnreachable",
     "CacheWarning",
+    "CertificateContradicted",
     "MotionspecError",
     "NotCertifiedError",
     "Origin",
@@ -17,6 +18,7 @@ __all__ = [
     "SolveError",
     "SpecError",
     "TargetUnreachable",
+    "TransferError",
     "UncertifiedPlanError",
     "UnreachableError",
 ]
@@ -75,6 +77,13 @@ class CertificateContradicted(MotionspecError):
 
 class SolveError(MotionspecError):
     """The optimiser did not find an acceptable solution (exit code 1)."""
+
+
+class TransferError(MotionspecError):
+    """MuJoCo's inverse dynamics do not reproduce the plan's: the model did not transfer
+    (``motionspec simulate``, exit code 1)."""
+
+    exit_code = 1
 
 
 class UnreachableError(MotionspecError):

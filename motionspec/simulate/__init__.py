@@ -19,18 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from motionspec.errors import MotionspecError, Origin, SpecError
+from motionspec.errors import Origin, SpecError, TransferError
 from motionspec.simulate.model import SimModel, Transfer, build_model, check_transfer
 from motionspec.simulate.run import CONTROLLERS, Run, SimOptions, run
 
 __all__ = ["CONTROLLERS", "SimOptions", "Simulation", "TransferError", "equalities_of",
            "robot_file_of", "simulate"]
-
-
-class TransferError(MotionspecError):
-    """MuJoCo's inverse dynamics do not reproduce the plan's: the model did not transfer."""
-
-    exit_code = 1
 
 
 @dataclass(frozen=True)
