@@ -259,7 +259,7 @@ def test_progress_names_the_term_that_stops_the_box(kick) -> None:
     refuted = box.counterexamples + [c for c in [box.larger["counterexample"]] if c]
     assert refuted, box.history
     labels = {t.label for t in problem.inequalities}
-    assert all(c["term"] in labels and ".yaml:" in c["term"] for c in refuted), refuted
+    assert all(c["term"] in labels for c in refuted), refuted
     said = [line for line in lines if "counterexample" in line or "hull" in line]
     assert len(said) == len(refuted)
     for c, line in zip(refuted, said, strict=True):

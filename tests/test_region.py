@@ -137,7 +137,9 @@ def test_certificates_carry_each_familys_unit(kick_plan, regions) -> None:
     N m and N (moments and the normal force), not the term's m."""
     problem, backend, x = regions
     cert = certify(problem, x, x, backend)
-    assert cert.units == {"position": "rad", "velocity": "rad/s", "region": "m"}
+    assert {k: cert.units[k] for k in ("position", "velocity", "region", "floor")} == {
+        "position": "rad", "velocity": "rad/s", "region": "m", "floor": "m"}
+    assert set(cert.units) == set(cert.by_family()) and all(cert.units.values())
     assert cert.as_dict()["units"] == cert.units
     kick = kick_plan.result.problem
     units = kick.certificate_function[1].family_units(kick.linear)

@@ -20,7 +20,8 @@ def test_an_unreachable_target_names_the_equality_and_the_targets(tmp_path) -> N
     with pytest.raises(SolveError) as err:
         plan(load_task(task))
     text = str(err.value)
-    assert "misses ball_contact by" in text
+    missed = text.split("; it misses ")[1].split(";")[0]
+    assert "ball_contact by" in missed, text
     assert "the targets: they may be out of reach" in text
     assert len(text.splitlines()) == 1
 
