@@ -9,12 +9,10 @@ test.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
-from conftest import ROBOT_FILE, joint_state
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_windows import _task
+from test_windows import _sole_point, _task
 
 from motionspec.backends.taylor import TaylorBackend
 from motionspec.certification import certify
@@ -27,21 +25,7 @@ CORNER = np.array([0.054, 0.0365, 0.0])  # the left sole's front outer corner, i
 
 def _corner_path(doc: dict, s: np.ndarray) -> np.ndarray:
     """The corner in the R_SOLE frame at normalised instants, by pinocchio FK."""
-    model = pin.buildModelFromUrdf(str(ROBOT_FILE.parent / "hoap3.urdf"))
-    data = model.createData()
-    q = pin.neutral(model)
-    for name, value in doc["robot"]["locked"].items():
-        q[model.joints[model.getJointId(name)].idx_q] = value
-    angles, _, _ = joint_state(doc, s)
-    out = []
-    for k in range(len(s)):
-        for name, value in zip(doc["trajectory"]["joints"], angles[:, k], strict=True):
-            q[model.joints[model.getJointId(name)].idx_q] = value
-        pin.framesForwardKinematics(model, data, q)
-        rel = data.oMf[model.getFrameId("R_SOLE")].inverse() * data.oMf[
-            model.getFrameId("L_SOLE")]
-        out.append(rel.act(CORNER))
-    return np.array(out)
+    return _sole_point(doc, s, CORNER)
 
 
 def _yaml_box(box: dict[str, tuple[float, float]]) -> str:

@@ -40,8 +40,9 @@ def _task(folder: Path, *inequalities: str, name: str = "task.yaml") -> Path:
                      ZMP, "", name=name)
 
 
-def _sole_height(doc: dict, s: np.ndarray) -> np.ndarray:
-    """Height of L_SOLE's origin above R_SOLE at normalised instants, by pinocchio FK."""
+def _sole_point(doc: dict, s: np.ndarray, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """A point fixed in L_SOLE, in the R_SOLE frame at normalised instants, by pinocchio FK
+    (``(len(s), 3)``)."""
     model = pin.buildModelFromUrdf(str(ROBOT_FILE.parent / "hoap3.urdf"))
     data = model.createData()
     q = pin.neutral(model)
@@ -55,8 +56,13 @@ def _sole_height(doc: dict, s: np.ndarray) -> np.ndarray:
         pin.framesForwardKinematics(model, data, q)
         rel = data.oMf[model.getFrameId("R_SOLE")].inverse() * data.oMf[
             model.getFrameId("L_SOLE")]
-        out.append(rel.translation[2])
+        out.append(rel.act(np.asarray(point, dtype=float)))
     return np.array(out)
+
+
+def _sole_height(doc: dict, s: np.ndarray) -> np.ndarray:
+    """Height of L_SOLE's origin above R_SOLE at normalised instants, by pinocchio FK."""
+    return _sole_point(doc, s)[:, 2]
 
 
 def test_every_inequality_plugin_takes_the_common_keys() -> None:
