@@ -760,7 +760,7 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
                    build: dict[str, Any],
                    equalities: Sequence[str] | None = None) -> dict[str, Any]:
     """The ``atlas.json`` document (``schemas/atlas.schema.json``)."""
-    from motionspec.result import _relative
+    from motionspec.result import relative_path
 
     def rel(key: str, kind: str) -> str:
         return f"boxes/{key}.{kind}.json"
@@ -771,7 +771,7 @@ def atlas_document(task: Any, task_path: Path, ranges: Sequence[TargetRange],
         "kind": "atlas",
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "motionspec_version": __version__,
-        "task": {"name": task.name, "file": _relative(Path(task_path), folder),
+        "task": {"name": task.name, "file": relative_path(Path(task_path), folder),
                  "sha256": task.sha256},
         "ranges": [{"name": r.name, "lower": r.lower, "upper": r.upper,
                     "points": int(n)} for r, n in zip(ranges, points, strict=True)],

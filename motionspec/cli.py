@@ -711,9 +711,9 @@ def replan(
     if quiet:
         return
     kinds = replanner.problem.task.target_kinds
-    from motionspec.replan import _si_unit
+    from motionspec.spec.units import si_unit
 
-    said = ", ".join(f"{n} = {sol.targets[n]:.4g} {_si_unit(kinds.get(n))}".rstrip()
+    said = ", ".join(f"{n} = {sol.targets[n]:.4g} {si_unit(kinds.get(n))}".rstrip()
                      for n in replanner.problem.task.targets)
     moved = [n for n, v in requested.items() if abs(sol.targets[n] - v) > 1e-12]
     if moved:
@@ -765,8 +765,9 @@ def reach(
     import json
 
     from motionspec.reach import reach as run_reach
-    from motionspec.replan import Replanner, _si_unit
+    from motionspec.replan import Replanner
     from motionspec.result import atomic_write_text, read_json
+    from motionspec.spec.units import si_unit
 
     with _errors(), _interruptible() as stop:
         out = _output_path(output, inputs=(box,))
@@ -786,14 +787,14 @@ def reach(
             say("sampling the box, enclosing its outputs and solving for the range")
             result = run_reach(replanner, names, value, samples=samples,
                                replan_samples=replan_samples, splits=splits, seed=seed)
-        from motionspec.result import _relative
+        from motionspec.result import relative_path
 
-        text = json.dumps(result.as_dict(_relative(box, out.parent)), allow_nan=False) + "\n"
+        text = json.dumps(result.as_dict(relative_path(box, out.parent)), allow_nan=False) + "\n"
         stop()
         atomic_write_text(out, text, "reach file")
     if quiet:
         return
-    unit = {n: _si_unit(task.target_kinds.get(n)) for n in names}
+    unit = {n: si_unit(task.target_kinds.get(n)) for n in names}
 
     def span(lo: float, hi: float, name: str) -> str:
         return f"[{lo:.4g}, {hi:.4g}] {unit[name]}".rstrip()

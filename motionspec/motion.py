@@ -24,9 +24,9 @@ from motionspec.robot.frames import add_fixed_frames, frame_problems
 
 def _load_urdf(urdf: Path, path: str | Path) -> pin.Model:
     """The URDF's pinocchio model; what urdfdom prints on fd 2 goes into the message."""
-    from motionspec.robot.model import _build_model
+    from motionspec.robot.model import read_urdf
 
-    model, parser = _build_model(urdf)
+    model, parser = read_urdf(urdf)
     if model is None:
         detail = f" ({' '.join(parser.split())[:160]})" if parser else ""
         raise SpecError(f"{path}", f"robot.urdf: pinocchio cannot read {urdf}{detail}",

@@ -40,11 +40,11 @@ from motionspec.interval import IntervalFunction
 from motionspec.replan import (
     RESIDUAL_TOL,
     Replanner,
-    _si_unit,
     residual_graph,
     sample_reachable,
 )
 from motionspec.sip.ipopt import box_ipopt_solver
+from motionspec.spec.units import si_unit
 
 MAX_CORNERS = 4096  # 2^12: past 12 moving parameters, a random subset of the corners
 
@@ -215,7 +215,7 @@ def reach(replanner: Replanner, outputs: Sequence[str], level: float | None = No
     if len(set(outputs)) != len(outputs):
         raise SpecError("--outputs", "an output is named twice", "name each once")
     kinds = replanner.problem.task.target_kinds
-    units = tuple(_si_unit(kinds.get(n)) for n in outputs)
+    units = tuple(si_unit(kinds.get(n)) for n in outputs)
     if level is None and len(outputs) > 1:
         level = replanner.default_targets[outputs[-1]]
     rng = np.random.default_rng(seed)

@@ -49,6 +49,7 @@ from motionspec.recheck import Recheck, recheck_box
 from motionspec.sip.ipopt import box_ipopt_solver, sqp_solver
 from motionspec.sip.nlp import trajectory
 from motionspec.sip.problem import Problem
+from motionspec.spec.units import si_unit
 
 #: Worst equality residual accepted after a solve (m for positions, m/s for velocities).
 RESIDUAL_TOL = 1e-6
@@ -158,13 +159,6 @@ def _exact(value: float, unit: str) -> str:
     """The shortest text that reads back as the same float: a printed target can be pasted
     into ``--set`` and means exactly what was found reachable."""
     return f"{float(value)!r} {unit}".rstrip()
-
-
-def _si_unit(kind: str | None) -> str:
-    from motionspec.spec.units import UNITS
-
-    units = UNITS.get(kind or "", {})
-    return next(iter(units), "")
 
 
 def _planned_targets(task: Any, doc: dict[str, Any], where: str) -> Any:
@@ -614,14 +608,14 @@ class Replanner:
         kinds = self.problem.task.target_kinds
         names = [n for n in self.target_names if changed and n in changed] or \
             list(self.target_names)
-        asked = ", ".join(f"{n} = {_fmt(requested[n], _si_unit(kinds.get(n)))}"
+        asked = ", ".join(f"{n} = {_fmt(requested[n], si_unit(kinds.get(n)))}"
                           for n in names)
         verb = "is" if len(names) == 1 else "are"
         head = f"{asked} {verb} not reachable inside the certified box"
         if near is None:
             return f"{head}; no reachable target was found near it (the box may be too small)"
         order = names + [n for n in self.target_names if n not in names]
-        best = ", ".join(f"{n} = {_exact(near.targets[n], _si_unit(kinds.get(n)))}"
+        best = ", ".join(f"{n} = {_exact(near.targets[n], si_unit(kinds.get(n)))}"
                          for n in order)
         return f"{head}; closest reachable: {best} (use --closest to accept it)"
 

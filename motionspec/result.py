@@ -64,7 +64,9 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def _relative(path: Path, folder: Path) -> str:
+def relative_path(path: Path, folder: Path) -> str:
+    """``path`` as written in a file of ``folder``: relative to it (absolute on another
+    drive)."""
     try:
         return os.path.relpath(path.resolve(), folder.resolve())
     except ValueError:  # another drive on Windows
@@ -78,7 +80,7 @@ def robot_of(robot, support_frame: str, locked: dict[str, float],
     ``folder`` is the result file's folder, which a relative ``urdf`` is relative to.
     """
     spec = robot.spec
-    out: dict[str, Any] = {"name": spec.name, "urdf": _relative(robot.urdf_path, folder),
+    out: dict[str, Any] = {"name": spec.name, "urdf": relative_path(robot.urdf_path, folder),
                            "urdf_sha256": sha256_of(robot.urdf_path)}
     if spec.urdf_package is not None:
         # The file lives in site-packages: a path relative to the result would break as soon
@@ -102,7 +104,7 @@ def _reanchor(doc: dict[str, Any], source: dict[str, Any], source_path: Path,
         p = Path(source[section][key])
         p = p if p.is_absolute() else source_path.resolve().parent / p
         packaged = section == "robot" and "urdf_package" in source["robot"]
-        doc[section][key] = str(p.resolve()) if packaged else _relative(p, out_path.parent)
+        doc[section][key] = str(p.resolve()) if packaged else relative_path(p, out_path.parent)
 
 
 def extra_frames_of(doc: dict[str, Any]) -> tuple[FrameSpec, ...]:
@@ -200,7 +202,7 @@ def plan_document(result, out_path: Path) -> dict[str, Any]:
         "limits": {**limits_of(problem), "terms": limit_terms(problem)},
         "task": {
             "name": task.name,
-            "file": _relative(task.file, folder),
+            "file": relative_path(task.file, folder),
             "sha256": task.sha256,
             "targets": dict(task.targets),
             "spec": task.raw,
@@ -270,7 +272,7 @@ def box_document(plan_doc: dict[str, Any], box, problem, out_path: Path,
         "larger_box": box.larger,
         "history": box.history,
         "seconds": round(box.seconds, 3),
-        "plan": _relative(plan_path, out_path.parent),
+        "plan": relative_path(plan_path, out_path.parent),
     }
     # No claim without the certificate that a later command replays.
     doc["certified"] = check.status == "certified" and check.tree is not None
@@ -511,7 +513,7 @@ def replan_document(box_doc: dict[str, Any], replanner, solution, out_path: Path
     }
     inflate = box_doc["inflate"]
     doc["replan"] = {
-        "box_file": _relative(box_path, out_path.parent),
+        "box_file": relative_path(box_path, out_path.parent),
         "plan_targets": dict(box_doc["task"]["targets"]),
         "weights": replanner.weights.tolist(),
         "parameters": [{"label": p.label, "x_index": p.x_index, "optimal": p.optimal,

@@ -714,21 +714,21 @@ def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
     """A one-box atlas of the kick around ``box`` (written by hand: no Dask build), its
     outer hull wide, so that the box is tried for any target near the kick's."""
     from motionspec.atlas import _validate
-    from motionspec.result import _relative
+    from motionspec.result import relative_path
 
     boxes = folder / "boxes"
     boxes.mkdir(parents=True, exist_ok=True)
     doc = read_json(box)
     # The box's own paths (its task, its URDF), re-anchored on its place in the atlas.
     for section, key in (("task", "file"), ("robot", "urdf")):
-        doc[section][key] = _relative(box.parent / doc[section][key], boxes)
+        doc[section][key] = relative_path(box.parent / doc[section][key], boxes)
     write_json(doc, boxes / BOX)
     if reach is not None:
         (boxes / REACH).write_text(json.dumps(reach), encoding="utf-8")
     atlas = {
         "format": "motionspec.atlas/1", "kind": "atlas", "created": "2026-12-21T00:00:00+00:00",
         "motionspec_version": "0", "task": {"name": "hoap3_kick",
-                                            "file": _relative(KICK, folder),
+                                            "file": relative_path(KICK, folder),
                                             "sha256": hashlib.sha256(KICK.read_bytes()
                                                                      ).hexdigest()},
         "ranges": [{"name": "ball.x", "lower": 0.009, "upper": 0.011, "points": 2}],

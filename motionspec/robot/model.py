@@ -182,7 +182,7 @@ def load_robot_model(spec: RobotSpec) -> RobotModel:
             f"URDF file not found: {where}",
             "give the path of an existing URDF file, relative to the robot file",
         )
-    model, parser_output = _build_model(urdf)
+    model, parser_output = read_urdf(urdf)
     if model is None:
         detail = f" (parser: {parser_output})" if parser_output else ""
         raise RobotError(
@@ -266,7 +266,7 @@ def _captured_stderr() -> Iterator[list[str]]:
             captured.append(sink.read().decode("utf-8", errors="replace"))
 
 
-def _build_model(urdf: Path) -> tuple[pinocchio.Model | None, str]:
+def read_urdf(urdf: Path) -> tuple[pinocchio.Model | None, str]:
     """pinocchio's fixed-base model of ``urdf`` (None if unreadable) and the parser's messages."""
     model: pinocchio.Model | None = None
     with _captured_stderr() as captured:

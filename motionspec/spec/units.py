@@ -22,6 +22,7 @@ __all__ = [
     "is_quantity_text",
     "parse_quantity",
     "parse_quantity_any",
+    "si_unit",
     "unit_kind",
 ]
 
@@ -53,6 +54,12 @@ def format_units(kind: str) -> str:
     """The allowed spellings for ``kind``, comma separated (for messages)."""
     units = UNITS.get(kind, {})
     return ", ".join(units) if units else "none (a plain number)"
+
+
+def si_unit(kind: str | None) -> str:
+    """The SI unit of a quantity of ``kind`` as printed after its value ("" for none)."""
+    units = UNITS.get(kind or "", {})
+    return next(iter(units), "")
 
 
 def unit_kind(unit: str) -> str | None:
