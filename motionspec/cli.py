@@ -1028,6 +1028,7 @@ def show(
     outputs, certificate; as figures (-o DIR) and/or an HTML report with a 3D view
     (meshcat); --live serves the 3D view for interactive use."""
     from motionspec.show import show as run_show
+    from motionspec.show import show_atlas
 
     with _errors():
         if output is None and html is None and not live:
@@ -1038,8 +1039,6 @@ def show(
         if html is not None:
             _output_path(html, "--html", tuple(p for p in (result, reach) if p))
         if result.is_dir():  # an atlas folder (motionspec atlas): its coverage map
-            from motionspec.atlas import show_atlas
-
             written = show_atlas(result, output, html)
         elif output is not None or html is not None:
             written = run_show(result, output, html, reach, sim)

@@ -29,7 +29,6 @@ from motionspec.atlas import (
     AtlasUnreachable,
     NearIndex,
     TargetRange,
-    _State,
     cell_centres,
     grid_cells,
     grid_targets,
@@ -37,6 +36,7 @@ from motionspec.atlas import (
     probe_targets,
     seed_key,
 )
+from motionspec.atlas.seeding import _State
 from motionspec.errors import SpecError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,7 +149,7 @@ def test_solve_tries_the_boxes_whose_enclosures_hold_the_target(
     once, with a sub-box that holds the target (nearest its centre): first the boxes that
     covered targets within half a grid cell, most first; a target outside every enclosure
     costs no solve."""
-    from motionspec.atlas import _outer
+    from motionspec.atlas.cover import _outer
 
     folder, doc, _ = built
     atlas = Atlas.from_dir(folder)

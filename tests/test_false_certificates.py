@@ -713,7 +713,7 @@ BOX, REACH = f"{KEY}.box.json", f"{KEY}.reach.json"
 def _atlas(folder: Path, box: Path, reach: dict | None = None) -> Path:
     """A one-box atlas of the kick around ``box`` (written by hand: no Dask build), its
     outer hull wide, so that the box is tried for any target near the kick's."""
-    from motionspec.atlas import _validate
+    from motionspec.atlas.file import _validate
     from motionspec.result import relative_path
 
     boxes = folder / "boxes"

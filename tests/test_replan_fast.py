@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionspec.atlas import _squared_distance
+from motionspec.atlas.grid import _squared_distance
 from motionspec.replan import RESIDUAL_TOL, Replanner, sample_reachable
 
 

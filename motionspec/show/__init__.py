@@ -4,7 +4,8 @@
 >>> show("plan.json", folder="figures", html="report.html")  # doctest: +SKIP
 
 The report's 3D view is meshcat's static page (:mod:`motionspec.show.scene`);
-:func:`serve_live` serves the same scene on meshcat's local server.
+:func:`serve_live` serves the same scene on meshcat's local server. :func:`show_atlas`
+draws an atlas folder's coverage map (:mod:`motionspec.show.atlas`).
 """
 
 from __future__ import annotations
@@ -15,10 +16,11 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from motionspec.show.atlas import show_atlas
 from motionspec.show.figures import close, figure_files, figures, load
 from motionspec.show.report import report_html
 
-__all__ = ["serve_live", "show"]
+__all__ = ["serve_live", "show", "show_atlas"]
 
 
 def show(result: str | Path, folder: str | Path | None = None, html: str | Path | None = None,
