@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import motionspec.cli as cli
+from motionspec.cli.planning import _margin_table
+from motionspec.cli.terminal import _out, _warn_line
 
 
 def test_margin_tables_keep_bracketed_joint_names(capsys) -> None:
     margins = {"torque": {"worst_margin": 0.5, "unit": "N m",
                           "component": "tau[left_hip_yaw_joint]", "s": 0.25, "violations": 0}}
-    cli._out.print(cli._margin_table("margins [grid]", margins))
-    cli._out.print("worst: q[bold] and [/] stay literal")
+    _out.print(_margin_table("margins [grid]", margins))
+    _out.print("worst: q[bold] and [/] stay literal")
     out = capsys.readouterr().out
     assert "tau[left_hip_yaw_joint]" in out
     assert "margins [grid]" in out
@@ -17,6 +18,6 @@ def test_margin_tables_keep_bracketed_joint_names(capsys) -> None:
 
 
 def test_errors_print_names_with_brackets(capsys) -> None:
-    cli._warn_line("joint [left_knee_joint] at its limit", UserWarning, "x.py", 1)
+    _warn_line("joint [left_knee_joint] at its limit", UserWarning, "x.py", 1)
     err = capsys.readouterr().err
     assert "joint [left_knee_joint] at its limit" in err

@@ -820,7 +820,7 @@ def test_no_casadi_warning_reaches_the_terminal(kick_box, tmp_path) -> None:
 def test_the_casadi_filter_keeps_every_other_line() -> None:
     import io
 
-    from motionspec.cli import _WithoutCasadi
+    from motionspec.cli.terminal import _WithoutCasadi
 
     sink = io.StringIO()
     stream = _WithoutCasadi(sink)
