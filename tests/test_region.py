@@ -86,6 +86,9 @@ def regions(kick_plan, tmp_path_factory):
         "{type: frame_outside, frame: L_SOLE, margin: 5 mm, points: [[-5.4 cm, 0, 0]], "
         "sphere: {center: [0, 11 cm, 4 cm], radius: 2 cm}}",
         "{type: frame_inside, frame: L_SOLE, during: [0.2, 0.9], box: {x: [-2 cm, 3 cm]}}")
+    # No ground terms: the enclosures under test are the kinematic rows alone (the contact
+    # wrench's dynamics would make every example cost seconds).
+    path.write_text(path.read_text(encoding="utf-8") + "ground: none\n", encoding="utf-8")
     problem = compile_task(load_task(path))
     return problem, TaylorBackend(problem), np.asarray(kick_plan.doc["decision"]["x"])
 
@@ -121,10 +124,11 @@ def test_certificates_carry_each_familys_unit(kick_plan, regions) -> None:
     N m and N (moments and the normal force), not the term's m."""
     problem, backend, x = regions
     cert = certify(problem, x, x, backend)
-    assert {k: cert.units[k] for k in ("position", "velocity", "region", "floor")} == {
-        "position": "rad", "velocity": "rad/s", "region": "m", "floor": "m"}
+    assert {k: cert.units[k] for k in ("position", "velocity", "region")} == {
+        "position": "rad", "velocity": "rad/s", "region": "m"}
     assert set(cert.units) == set(cert.by_family()) and all(cert.units.values())
     assert cert.as_dict()["units"] == cert.units
     kick = kick_plan.result.problem
     units = kick.certificate_function[1].family_units(kick.linear)
     assert units["zmp"] == "N m" and units["contact"] == "N" and units["torque"] == "N m"
+    assert units["floor"] == "m"

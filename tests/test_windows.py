@@ -157,6 +157,9 @@ def corners(kick_plan, tmp_path_factory):
     folder = tmp_path_factory.mktemp("corners")
     path = _task(folder, "{type: frame_clearance, frame: L_SOLE, min: -1 cm, max: 10 cm,"
                  " points: [[5.4 cm, 3.65 cm, 0], [-5.4 cm, -3.65 cm, 0], [0, 0, 2 cm]]}")
+    # No ground terms: the enclosures under test are the kinematic rows alone (the contact
+    # wrench's dynamics would make every example cost seconds).
+    path.write_text(path.read_text(encoding="utf-8") + "ground: none\n", encoding="utf-8")
     problem = compile_task(load_task(path))
     return problem, TaylorBackend(problem), np.asarray(kick_plan.doc["decision"]["x"])
 
