@@ -20,7 +20,6 @@ MAX_LINES = 600
 LONG_MODULES = {
     "motionspec.interval.tape": "mirrors interval/arith.py rule by rule",
     "motionspec.interval.arith": "mirrors interval/tape.py rule by rule",
-    "motionspec.spec.loader": "every check of a task and robot file, each with its file:line",
 }
 
 Sources = Sequence[tuple[str, str]]
