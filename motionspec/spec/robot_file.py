@@ -15,78 +15,12 @@ from motionspec.spec.messages import FileContext, did_you_mean, listing, short, 
 from motionspec.spec.model import FootSpec, FrameSpec, RobotSpec
 from motionspec.spec.packaged import PackagedFile, PackagedFileError
 from motionspec.spec.schema_errors import validate
-from motionspec.spec.schemas import find_schema, load_schema
+from motionspec.spec.schemas import load_schema
 from motionspec.spec.units import parse_quantity
 from motionspec.spec.urdf_names import UrdfNames, joint_problem, read_urdf
 from motionspec.spec.yaml_io import KeyPath, load_yaml_file
 
 __all__ = ["is_robot_file", "load_robot", "load_robot_and_urdf", "relative_path"]
-
-# Used only while schemas/robot.schema.json (owned by the robot-file authors) is missing; it
-# encodes the robot-file format the loader reads, so the code below can trust the shapes.
-_RANGE: dict[str, Any] = {
-    "type": "array", "minItems": 2, "maxItems": 2, "items": {"type": ["number", "string"]},
-}
-_VEC3: dict[str, Any] = {
-    "type": "array", "minItems": 3, "maxItems": 3, "items": {"type": ["number", "string"]},
-}
-_ROBOT_FALLBACK_SCHEMA: dict[str, Any] = {
-    "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "type": "object",
-    "additionalProperties": False,
-    "required": ["name", "urdf", "feet"],
-    "properties": {
-        "name": {"type": "string", "minLength": 1},
-        "urdf": {  # a path, or {package, path, extra}: the object keywords apply to objects
-            "type": ["string", "object"],
-            "minLength": 1,
-            "additionalProperties": False,
-            "required": ["package", "path"],
-            "properties": {"package": {"type": "string", "minLength": 1},
-                           "path": {"type": "string", "minLength": 1},
-                           "extra": {"type": "string", "minLength": 1}},
-        },
-        "frames": {
-            "type": "array",
-            "items": {
-                "type": "object",
-                "additionalProperties": False,
-                "required": ["name", "parent", "xyz"],
-                "properties": {"name": {"type": "string"}, "parent": {"type": "string"},
-                               "xyz": _VEC3, "rpy": _VEC3},
-            },
-        },
-        "feet": {
-            "type": "object",
-            "minProperties": 1,
-            "additionalProperties": {
-                "type": "object",
-                "additionalProperties": False,
-                "required": ["frame", "x", "y"],
-                "properties": {"frame": {"type": "string"}, "x": _RANGE, "y": _RANGE},
-            },
-        },
-        "groups": {
-            "type": "object",
-            "additionalProperties": {"type": "array", "items": {"type": "string"}},
-        },
-        "posture": {"type": "object", "additionalProperties": {"type": ["number", "string"]}},
-        "friction": {"type": "number", "exclusiveMinimum": 0, "maximum": 10},
-        "limits": {
-            "type": "object",
-            "additionalProperties": False,
-            "properties": {
-                "velocity": {
-                    "type": "object", "additionalProperties": {"type": ["number", "string"]},
-                },
-                "torque": {
-                    "type": "object", "additionalProperties": {"type": ["number", "string"]},
-                },
-                "position": {"type": "object", "additionalProperties": _RANGE},
-            },
-        },
-    },
-}
 
 
 def relative_path(base: str, target: str) -> tuple[Path, str]:
@@ -211,9 +145,7 @@ def load_robot_and_urdf(path: str | os.PathLike[str]) -> tuple[RobotSpec, UrdfNa
         got = "the file is empty" if data is None else f"not {type_name(data)}"
         raise ctx.fail((), f"a robot file must be a mapping ({got})",
                        "start with 'name: ...', 'urdf: ...', 'feet: ...'")
-    schema_path = find_schema("robot")
-    schema = load_schema("robot") if schema_path is not None else _ROBOT_FALLBACK_SCHEMA
-    validate(data, schema, ctx, schema_name="robot")
+    validate(data, load_schema("robot"), ctx, schema_name="robot")
 
     urdf_file, urdf_shown, package = _urdf_location(data["urdf"], shown, ctx)
     urdf = read_urdf(urdf_shown, ctx)
@@ -308,6 +240,6 @@ def load_robot(path: str | os.PathLike[str]) -> RobotSpec:
 
     ``urdf`` is resolved relative to the robot file, or found in the installed distribution
     it names; ``file`` and ``urdf`` in the result are absolute. Validated against
-    ``schemas/robot.schema.json`` when that file is installed.
+    ``schemas/robot.schema.json``.
     """
     return load_robot_and_urdf(path)[0]
