@@ -36,7 +36,8 @@ from motionspec.certification import Certificate, Partition, certify, linear_exc
 from motionspec.errors import NotCertifiedError, Origin, SpecError
 from motionspec.evaluate import margins_batch
 from motionspec.sip.problem import Problem
-from motionspec.spec.loader import inflate_schema, rephrase_schema_error, resolve_inflate
+from motionspec.spec.inflate_section import inflate_schema, resolve_inflate
+from motionspec.spec.schema_errors import rephrase_schema_error
 from motionspec.spec.yaml_io import format_path
 
 #: The ``inflate:`` section's schema: the task schema's, so that ``motionspec validate``

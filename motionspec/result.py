@@ -39,9 +39,9 @@ from motionspec import __version__
 from motionspec.contract import limit_terms, locked_of
 from motionspec.errors import Origin, SpecError
 from motionspec.result_checks import check_document
-from motionspec.spec.loader import rephrase_schema_error
 from motionspec.spec.model import FrameSpec
 from motionspec.spec.packaged import PackagedFile, PackagedFileError, sha256_of
+from motionspec.spec.schema_errors import rephrase_schema_error
 from motionspec.spec.schemas import load_schema
 from motionspec.spec.yaml_io import decode_utf8, format_path, read_regular_file
 

@@ -143,7 +143,7 @@ def write_atlas(doc: dict[str, Any], path: Path) -> None:
 
 
 def _validate(doc: Any, where: str) -> None:
-    from motionspec.spec.loader import rephrase_schema_error
+    from motionspec.spec.schema_errors import rephrase_schema_error
     from motionspec.spec.schemas import load_schema
     from motionspec.spec.yaml_io import format_path
 

@@ -35,7 +35,7 @@ def validate(task: Annotated[Path, typer.Argument(help="task (or robot) YAML fil
     """
     from motionspec.sip.problem import compile_task
     from motionspec.spec import load_task
-    from motionspec.spec.loader import is_robot_file
+    from motionspec.spec.robot_file import is_robot_file
 
     if is_robot_file(task):
         with _errors():

@@ -15,7 +15,7 @@ from typing import Any
 import jsonschema
 
 from motionspec.errors import Origin, SpecError
-from motionspec.spec.loader import rephrase_schema_error
+from motionspec.spec.schema_errors import rephrase_schema_error
 from motionspec.spec.yaml_io import format_path
 
 __all__ = ["check_reach", "check_result"]
