@@ -49,22 +49,14 @@ def short(value: Any, limit: int = 40) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+#: In this order: a bool is an int too.
+_TYPE_NAMES = ((type(None), "null"), (bool, "a boolean"), (int, "an integer"),
+               (float, "a number"), (str, "a string"), (list, "a list"), (dict, "a mapping"))
+
+
 def type_name(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, int):
-        return "an integer"
-    if isinstance(value, float):
-        return "a number"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, list):
-        return "a list"
-    if isinstance(value, dict):
-        return "a mapping"
-    return f"a {type(value).__name__}"
+    return next((name for kind, name in _TYPE_NAMES if isinstance(value, kind)),
+                f"a {type(value).__name__}")
 
 
 def article(kind: str) -> str:
