@@ -20,8 +20,23 @@ from motionspec.errors import MotionspecError
 # they are (rich would read the brackets as tags and drop them); styled lines opt in and escape.
 # emoji=False: rich would render "task.yaml:100: ..." as "task.yaml💯 ..." (":100:" is an
 # emoji code), which breaks the file:line of an error message.
-_err = Console(stderr=True, highlight=False, soft_wrap=True, markup=False, emoji=False)
-_out = Console(highlight=False, soft_wrap=True, markup=False, emoji=False)
+_SETTINGS = {"highlight": False, "soft_wrap": True, "markup": False, "emoji": False}
+
+
+class _Console:
+    """A rich console made afresh on each use: a Console reads the terminal width
+    (``COLUMNS``) when it is built, and one built at import would keep the width of
+    whichever caller imported the CLI first (another test, a host program)."""
+
+    def __init__(self, stderr: bool) -> None:
+        self._stderr = stderr
+
+    def __getattr__(self, name: str):
+        return getattr(Console(stderr=self._stderr, **_SETTINGS), name)
+
+
+_err = _Console(stderr=True)
+_out = _Console(stderr=False)
 
 
 def _fail(exc: MotionspecError) -> None:
