@@ -90,6 +90,8 @@ def _sim_table(sim: dict[str, Any]) -> str:
         rows.append((r["label"], "yes" if r["fell"] else "no", f"{r['tilt_max']:.2f} deg",
                      mm(r["slip_max"]), f"{1000 * r['edge_time']:.1f} ms",
                      f"{mm(r['cop_error_max'])} / {mm(r['cop_error_rms'])}",
+                     mm(r.get("cop_error_single_max")),
+                     f"{1000 * r.get('touch_time', 0.0):.0f} ms",
                      f"{r['friction_used']:.3f}"))
     return (f"<h2>Simulation (MuJoCo {html.escape(str(sim.get('mujoco_version', '')))}, "
             f"{html.escape(o['controller'])}, Kp {o['kp']:g}, Kd {o['kd']:g}, dt "
@@ -97,7 +99,8 @@ def _sim_table(sim: dict[str, Any]) -> str:
             f"{t['torque_relative']:.2g}, ZMP {t['zmp_relative']:.2g}; "
             f"{'ok' if sim['ok'] else 'fell or rocked onto an edge'}.</p>"
             + _table(rows, ("motion", "fell", "tilt max", "slip max", "on an edge",
-                            "CoP - ZMP max / rms", "friction used")))
+                            "CoP - ZMP max / rms", "on the support alone",
+                            "other sole touching", "friction used")))
 
 
 def report_html(data: ShowData) -> str:

@@ -15,7 +15,12 @@ motion's start; the settle phase has t < 0):
   ``edge_first``, ``corner_time`` (time with a corner unloaded: three still hold the sole),
   ``cop_margin_min`` (support CoP to the rectangle's boundary), ``cop_error_max`` /
   ``cop_error_rms`` (CoP of every sole in contact against the planned ZMP over [0, T]),
-  ``cop_error_hold`` (against q(T)'s static ZMP during the hold), ``friction_used``
+  ``cop_error_hold`` (against q(T)'s static ZMP during the hold), ``cop_error_single_max``
+  / ``cop_error_single_rms`` (over the instants of [0, T] where the support sole alone
+  touched the floor: the plan's contact model), ``touch_time``, ``touch_first``,
+  ``touch_force_max`` and ``cop_error_touch_max`` (another sole touching during [0, T]:
+  how long, the first instant of a landing in the second half, the largest force, the CoP
+  error then), ``friction_used``
   (max |f_t| / f_n at the support sole), ``other_contact_time`` and ``other_force_max``
   (the other soles), ``torque_error_*`` (applied against planned torque over [0, T]),
   ``torque_over_limit``, ``clearance`` (per other sole, the plan's lowest corner height
@@ -60,6 +65,11 @@ def run_document(run: Run, series: bool) -> dict[str, Any]:
         "corner_time": run.corner_time,
         "cop_margin_min": run.cop_margin_min, "cop_error_max": _num(run.cop_error_max),
         "cop_error_rms": _num(run.cop_error_rms), "cop_error_hold": run.cop_error_hold,
+        "cop_error_single_max": _num(run.cop_error_single_max),
+        "cop_error_single_rms": _num(run.cop_error_single_rms),
+        "touch_time": run.touch_time, "touch_first": _num(run.touch_first),
+        "touch_force_max": run.touch_force_max,
+        "cop_error_touch_max": _num(run.cop_error_touch_max),
         "friction_used": run.friction_used, "other_contact_time": run.other_contact_time,
         "other_force_max": run.other_force_max, "torque_error_max": run.torque_error_max,
         "torque_error_rms": run.torque_error_rms, "torque_error_joint": run.torque_error_joint,
@@ -149,13 +159,23 @@ def _mm(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{1000 * value:.2f} mm"
 
 
+def _touch(r: Run) -> str:
+    if r.touch_time == 0.0:
+        return "no"
+    early = "" if r.touch_first is None else \
+        f", landed {1000 * (r.duration - r.touch_first):.0f} ms before T"
+    return f"{1000 * r.touch_time:.0f} ms, up to {r.touch_force_max:.1f} N{early}"
+
+
 def _cells(r: Run) -> list[str]:
     fell = f"yes, t {r.fell_at:.3f} s" if r.fell and r.fell_at is not None else "no"
     edge = "0" if not r.edge else f"{1000 * r.edge_time:.1f} ms, from {r.edge_first:.3f} s"
     errs = [f.error for f in r.frames if f.error is not None]
     return [f"{r.duration:.3f} s", fell, f"{r.tilt_max:.2f} deg", _mm(r.slip_max), edge,
             f"{1000 * r.corner_time:.1f} ms", _mm(r.cop_margin_min),
-            f"{_mm(r.cop_error_max)} / {_mm(r.cop_error_rms)}", _mm(r.cop_error_hold),
+            f"{_mm(r.cop_error_max)} / {_mm(r.cop_error_rms)}",
+            f"{_mm(r.cop_error_single_max)} / {_mm(r.cop_error_single_rms)}",
+            _touch(r), _mm(r.cop_error_touch_max), _mm(r.cop_error_hold),
             f"{r.friction_used:.3f}",
             f"{1000 * r.other_contact_time:.0f} ms, {r.other_force_max:.1f} N",
             f"{r.torque_error_max:.3g} / {r.torque_error_rms:.3g} N m", r.torque_error_joint,
@@ -167,6 +187,7 @@ def _cells(r: Run) -> list[str]:
 
 _ROWS = ("T", "fell", "sole tilt, max", "sole slip, max", "on an edge (<= 2 corners)",
          "one corner unloaded", "CoP to the sole edge, min", "CoP - ZMP, max / rms",
+         "  on the support alone", "other sole touching in [0, T]", "  CoP - ZMP then, max",
          "CoP - ZMP(T) in the hold", "friction used, max", "other sole on the floor",
          "torque error, max / rms", "  worst joint", "torque over its limit",
          "frame error (equalities)", "other sole lowest (plan)")

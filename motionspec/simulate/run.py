@@ -122,6 +122,15 @@ class Run:
     cop_error_max: float  # m, |CoP of all soles - planned ZMP| over [0, T]
     cop_error_rms: float
     cop_error_hold: float  # m, largest over the hold, against q(T)'s static ZMP
+    # The plan's dynamics put the whole ground reaction on the support sole; these compare
+    # the CoP with the ZMP where the simulated robot stood on it alone, and give the time,
+    # first instant, force and CoP error where another sole touched during [0, T].
+    cop_error_single_max: float | None
+    cop_error_single_rms: float | None
+    touch_time: float
+    touch_first: float | None
+    touch_force_max: float
+    cop_error_touch_max: float | None
     friction_used: float  # max |f_t| / f_n of the support sole
     other_contact_time: float  # s with another sole carrying load
     other_force_max: float  # N
@@ -351,6 +360,10 @@ def _summarise(sim: SimModel, motion, options: SimOptions,
     # The ZMP of the whole ground reaction is the CoP of every sole in contact.
     err = np.linalg.norm(cop_all - zmp.T, axis=1)
     err_m = err[in_motion & np.isfinite(err)]
+    touch = in_motion & (fn_other > load)
+    err_s = err[in_motion & ~touch & np.isfinite(err)]
+    err_t = err[touch & np.isfinite(err)]
+    touch_at = np.flatnonzero(touch & (t > 0.5 * T))  # a landing, not the lift-off's release
     err_h = err[hold & np.isfinite(err)]
     diff = np.abs(applied - tau.T)[in_motion]
     worst = int(np.argmax(diff.max(axis=0))) if diff.size else 0
@@ -388,6 +401,12 @@ def _summarise(sim: SimModel, motion, options: SimOptions,
         cop_error_max=float(err_m.max()) if err_m.size else math.nan,
         cop_error_rms=float(np.sqrt(np.mean(err_m**2))) if err_m.size else math.nan,
         cop_error_hold=float(err_h.max()) if err_h.size else 0.0,
+        cop_error_single_max=float(err_s.max()) if err_s.size else None,
+        cop_error_single_rms=float(np.sqrt(np.mean(err_s**2))) if err_s.size else None,
+        touch_time=float(np.count_nonzero(touch) * dt),
+        touch_first=float(t[touch_at[0]]) if touch_at.size else None,
+        touch_force_max=peak(fn_other, touch),
+        cop_error_touch_max=float(err_t.max()) if err_t.size else None,
         friction_used=peak(ratio, loaded & (fn_sup > 0.05 * sim.mass * 9.81)),
         other_contact_time=float(np.count_nonzero(after & (fn_other > load)) * dt),
         other_force_max=peak(fn_other, after),

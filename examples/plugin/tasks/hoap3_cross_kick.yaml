@@ -40,7 +40,8 @@ inequalities:
   - {type: joint_position}
   - {type: joint_velocity}
   - {type: joint_torque}
-  - {type: zmp}
+  - {type: zmp, reserve: 0.15}
+  - {name: approach_left, type: foot_approach, foot: left, during: [0.75, 1]}
   # Capsules (ASSUMED shapes, from the sole rectangle and the URDF's leg lengths): each foot
   # by a capsule along its inner half (the side that meets the other foot: -y on the left
   # sole, +y on the right one), 2 cm high and wide, heel to toe; the right shin from the knee
@@ -64,7 +65,7 @@ inequalities:
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
               [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}
-solver: {max_iter: 500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
+solver: {max_iter: 1500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
 inflate:
   parameters:
     - joints: [R_LAA_R_LFE_joint, R_LFE_R_KN_joint, R_KN_R_AFE_joint,
