@@ -2,8 +2,8 @@
 leaves the sole, the report and its figure, and bad input.
 
 The plan that stands is a frozen copy of the bundled step's plan (``tests/data/sim``: no
-planning here); the plan whose ZMP leaves the sole is the same motion played 2.5 times
-faster (T = 0.4 s instead of 1 s), which the test first shows to push the planned ZMP more
+planning here); the plan whose ZMP leaves the sole is the same motion played 2.9 times
+faster (T = 0.34 s instead of 1 s), which the test first shows to push the planned ZMP more
 than 1 cm outside the sole. Runs use dt 0.5 ms and short holds to stay within seconds.
 """
 
@@ -149,17 +149,23 @@ def test_the_step_plan_stands(step_report) -> None:
     assert doc["ok"] and doc["exit_code"] == 0 and doc["transfer"]["ok"]
     x = doc["runs"][0]
     assert not x["fell"] and x["edge_time"] == 0.0
-    assert x["tilt_max"] < 1.0 and x["slip_max"] < 2e-3
-    # The swing sole lifts off where the plan says (it lands early on the floor, at T it is
-    # a few mm off: the landing is the step's largest CoP error).
-    lift = next(f for f in x["frames"] if f["name"] == "lift_off")
-    assert lift["error"] < 1e-3
+    # The issue's marks: tilt <= 0.5 deg, slip <= 1 mm, CoP within 5 mm of the planned ZMP
+    # where the plan's contact model holds (the support sole alone on the floor), the
+    # sole within 2 mm of the lift-off and landing spots (the landing funnel's doing).
+    assert x["tilt_max"] <= 0.5 and x["slip_max"] <= 1e-3
+    assert x["cop_error_single_max"] <= 5e-3
+    assert {f["name"] for f in x["frames"]} == {"lift_off", "landing"}
+    assert all(f["error"] <= 2e-3 for f in x["frames"])
+    # The swing sole meets the floor before T (the support sole sinks into the compliant
+    # floor, the PD lags); the CoP of both soles then leaves the single-support ZMP.
+    assert x["touch_first"] is not None and x["touch_first"] < x["duration"]
+    assert x["touch_force_max"] > 0 and x["cop_error_touch_max"] >= x["cop_error_single_max"]
     assert len(x["series"]["t"]) == len(x["series"]["cop_x"]) > 100
 
 
 def test_a_plan_whose_zmp_leaves_the_sole_rocks_or_falls(tmp_path: Path) -> None:
     doc = _step_doc()
-    doc["trajectory"]["duration"] = doc["decision"]["x"][0] = 0.4  # 2.5 times faster
+    doc["trajectory"]["duration"] = doc["decision"]["x"][0] = 0.34  # 2.9 times faster
     fast = tmp_path / "fast.json"
     fast.write_text(json.dumps(doc))
     # Honest about the input: the planned ZMP of this motion leaves the sole by > 1 cm.

@@ -40,7 +40,7 @@ inequalities:
   - {type: joint_position}
   - {type: joint_velocity}
   - {type: joint_torque}
-  - {type: zmp, reserve: 0.15}
+  - {type: zmp, reserve: 0.1}
   - {name: approach_left, type: foot_approach, foot: left, during: [0.75, 1]}
   # Capsules (ASSUMED shapes, from the sole rectangle and the URDF's leg lengths): each foot
   # by a capsule along its inner half (the side that meets the other foot: -y on the left
