@@ -51,12 +51,6 @@ inequalities:
   # support plane), and a box of landing postures could not keep a flat landing's corners
   # within the floor's 0.1 mm (its re-plans would not reach 5.6 cm or the slope).
   - {name: floor_left, type: floor, foot: left, during: [0, 0.8]}
-  # The landing funnel: a corner h above the floor moves at most 10 mm/s + 30/s * h along
-  # it and toward it (`foot_approach`'s defaults). Without it the optimum brings the sole
-  # in pitched, a corner 0.3 mm up at 160 mm/s; in MuJoCo that corner strikes 50 ms early
-  # (the support sole sinks 0.13 mm, the PD lags 0.1 mm) and drags the sole 3.4 mm off its
-  # landing spot. With it the sole lands within 0.7 mm, for 16 % more cost.
-  - {name: approach_left, type: foot_approach, foot: left}
   # The swing keeps its four corners 1 cm to 10 cm up through the middle of the motion.
   - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
      during: [0.3, 0.7], reserve: 0.03,
