@@ -51,12 +51,6 @@ inequalities:
   # support plane), and a box of landing postures could not keep a flat landing's corners
   # within the floor's 0.1 mm (its re-plans would not reach 5.6 cm or the slope).
   - {name: floor_left, type: floor, foot: left, during: [0, 0.8]}
-  # The landing funnel over the landing (s >= 0.75): a corner h above the floor moves at
-  # most 10 mm/s + 30/s * h along it and toward it (`foot_approach`'s defaults). Without it
-  # the sole comes in pitched and sweeping; in MuJoCo it strikes tens of ms early and is
-  # dragged 2 mm off its landing spot. Over the whole motion it would leave this task's
-  # tight ZMP band no certified plan within the rounds.
-  - {name: approach_left, type: foot_approach, foot: left, during: [0.75, 1]}
   # The swing keeps its four corners 1 cm to 10 cm up through the middle of the motion.
   - {name: swing_clearance, type: frame_clearance, frame: L_SOLE, min: 1 cm, max: 10 cm,
      during: [0.3, 0.7], reserve: 0.03,
