@@ -23,8 +23,7 @@ import numpy as np
 
 from motionspec.constraints._schema import quantity
 from motionspec.constraints.base import Inequality, State
-from motionspec.constraints.floor import PLANE, plane_normal, sole_corners
-from motionspec.errors import SpecError
+from motionspec.constraints.floor import PLANE, non_support_foot, plane_normal, sole_corners
 
 #: Defaults: 10 mm/s at the floor, and 30 mm/s more per millimetre of height (a corner 1 cm
 #: up may move at 0.31 m/s). A corner that a controller's lag or the contact's give brings
@@ -68,16 +67,9 @@ class FootApproach(Inequality):
     def __init__(self, spec, ctx) -> None:
         super().__init__(spec, ctx)
         params = spec.params
-        feet = ctx.task.robot.feet
-        name = params["foot"]
-        if name not in feet:
-            raise SpecError(spec.origin, f"foot: {name!r} is not a foot of the robot",
-                            f"use one of: {', '.join(feet)}")
-        if name == ctx.task.support:
-            raise SpecError(spec.origin, f"foot: {name!r} is the support foot",
-                            "the support sole does not move; name another foot")
-        self.frame = feet[name].frame
-        self.corners = sole_corners(feet[name])
+        foot = non_support_foot(spec, ctx, params["foot"], "the support sole does not move")
+        self.frame = foot.frame
+        self.corners = sole_corners(foot)
         self.speed = float(params.get("speed", SPEED))
         self.rate = float(params.get("rate", RATE))
         ground = ctx.task.ground

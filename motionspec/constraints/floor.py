@@ -62,6 +62,20 @@ def sole_corners(foot: Any) -> np.ndarray:
     return np.array([[x, y, 0.0] for x in foot.x for y in foot.y], dtype=float)
 
 
+def non_support_foot(spec, ctx, name: str, why: str) -> Any:
+    """The robot file's foot ``name`` for a term that needs a foot other than the support;
+    a one-line SpecError naming the term when it is unknown or the support (``why``: the
+    reason the support cannot be named)."""
+    feet = ctx.task.robot.feet
+    if name not in feet:
+        raise SpecError(spec.origin, f"foot: {name!r} is not a foot of the robot",
+                        f"use one of: {', '.join(feet)}")
+    if name == ctx.task.support:
+        raise SpecError(spec.origin, f"foot: {name!r} is the support foot",
+                        f"{why}; name another foot")
+    return feet[name]
+
+
 class Floor(Inequality):
     """Heights (m) of points above every plane of the ground, ``>= -tolerance``, every t.
 
@@ -99,17 +113,11 @@ class Floor(Inequality):
             raise SpecError(spec.origin, "floor needs a foot or a frame (one of them)",
                             "give foot: NAME (its sole corners) or frame: LINK with points:")
         if foot_name is not None:
-            feet = ctx.task.robot.feet
-            if foot_name not in feet:
-                raise SpecError(spec.origin, f"foot: {foot_name!r} is not a foot of the robot",
-                                f"use one of: {', '.join(feet)}")
-            if foot_name == ctx.task.support:
-                raise SpecError(spec.origin, f"foot: {foot_name!r} is the support foot",
-                                "the support sole is the ground's reference; name another foot")
+            foot = non_support_foot(spec, ctx, foot_name, "the support sole is the ground's "
+                                    "reference")
             if "points" in params or "radius" in params:
                 raise SpecError(spec.origin, "floor: a foot's points are its sole corners",
                                 "remove points/radius, or use frame: with points:")
-            foot = feet[foot_name]
             self.frame, points = foot.frame, sole_corners(foot)
         else:
             self.frame = params["frame"]
@@ -189,15 +197,8 @@ class FootOnFloor(Equality):
 
     def __init__(self, spec, ctx) -> None:
         super().__init__(spec, ctx)
-        feet = ctx.task.robot.feet
-        name = spec.params["foot"]
-        if name not in feet:
-            raise SpecError(spec.origin, f"foot: {name!r} is not a foot of the robot",
-                            f"use one of: {', '.join(feet)}")
-        if name == ctx.task.support:
-            raise SpecError(spec.origin, f"foot: {name!r} is the support foot",
-                            "the support sole is fixed on the floor already; name another foot")
-        self.frame = feet[name].frame
+        self.frame = non_support_foot(spec, ctx, spec.params["foot"],
+                                      "the support sole is fixed on the floor already").frame
         self._fun = ctx.frame(spec, self.frame)
         self.entries: list[float | str] = [spec.params.get(k, 0.0) for k in ("z", "roll", "pitch")]
         basis = ctx.task.basis
