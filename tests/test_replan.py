@@ -189,6 +189,30 @@ def test_cli_unreachable_exits_3_and_closest_replans(kick_box: Path, tmp_path: P
     assert doc["box"] == read_json(kick_box)["box"]
 
 
+def test_exit_3_says_what_blocks_and_the_range_that_re_plans(kick_box: Path,
+                                                             tmp_path: Path) -> None:
+    """The message names the held equalities beyond the target's own, the command that
+    drops them, and the range of the moved target with the others held; the range's ends
+    re-plan (certified) and a step past either end does not."""
+    run = invoke("replan", str(kick_box), "--set", "ball.x=0.1", "-o", str(tmp_path / "no.json"))
+    assert run.exit_code == 3
+    line = run.stderr.strip()
+    assert len(line.splitlines()) == 1
+    assert "held besides ball_contact: kick_speed (--equalities ball_contact" in line, line
+    match = re.search(r"ball\.x re-plans in \[(\S+) m, (\S+) m\] with the other targets as "
+                      r"asked", line)
+    assert match, line
+    lo, hi = float(match[1]), float(match[2])
+    assert lo < hi
+    height = read_json(kick_box)["task"]["targets"]["ball.height"]
+    replanner = Replanner.from_file(kick_box)
+    for x in (lo, hi):
+        replanner.replan({"ball.x": x, "ball.height": height})  # raises if unreachable
+    for x in (lo - 1e-3, hi + 1e-3):
+        with pytest.raises(TargetUnreachable):
+            replanner.replan({"ball.x": x, "ball.height": height})
+
+
 def test_the_printed_closest_target_round_trips(kick_box: Path, tmp_path: Path) -> None:
     """The closest target is printed at full precision: pasted back, it is reachable."""
     run = invoke("replan", str(kick_box), "--set", "ball.x=0.1", "-o",

@@ -3,6 +3,7 @@ that falls back on them when the fast solve fails."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 
@@ -29,6 +30,21 @@ def _exact(value: float, unit: str) -> str:
     """The shortest text that reads back as the same float: a printed target can be pasted
     into ``--set`` and means exactly what was found reachable."""
     return f"{float(value)!r} {unit}".rstrip()
+
+
+def _inward(lo: float, hi: float, unit: str) -> str:
+    """``[lo, hi]`` to 4 significant digits rounded inwards, so that both printed ends are
+    inside the interval (pasted into ``--set``, each re-plans); exact when that empties it."""
+    def rounded(v: float, up: bool) -> float:
+        if v == 0.0 or not math.isfinite(v):
+            return v
+        scale = 10.0 ** (3 - math.floor(math.log10(abs(v))))
+        return (math.ceil(v * scale) if up else math.floor(v * scale)) / scale
+
+    a, b = rounded(lo, True), rounded(hi, False)
+    if not (lo <= a <= b <= hi):
+        a, b = lo, hi
+    return f"[{_exact(a, unit)}, {_exact(b, unit)}]"
 
 
 class ClosestTargets:
@@ -84,6 +100,49 @@ class ClosestTargets:
             self._closest_solver = box_ipopt_solver("closest", nlp)
         return self._closest_solver
 
+    def target_range(self, name: str, targets: Mapping[str, float] | None = None
+                     ) -> tuple[float, float] | None:
+        """The interval of target ``name`` the box re-plans with every other target held at
+        ``targets`` (default the box's own) and every held equality kept: the least and the
+        largest value by IPOPT from X* at the box's targets, each checked (its residual at
+        a point of the box). None when neither end converges (no motion of the box meets
+        the other targets)."""
+        t_req = self.target_vector(targets)
+        k = self.target_names.index(name)
+        m = len(self.index)
+        ends: list[float] = []
+        with self._lock:
+            solver = self._range_nlp(k)
+            lbx = np.concatenate([self.u_lower, t_req])
+            ubx = np.concatenate([self.u_upper, t_req])
+            lbx[m + k], ubx[m + k] = -np.inf, np.inf
+            t0 = t_req.copy()
+            t0[k] = self.default_targets[name]
+            for sign in (1.0, -1.0):
+                sol = solver(x0=np.concatenate([np.zeros(m), t0]), p=sign, lbx=lbx, ubx=ubx,
+                             lbg=0.0, ubg=0.0)
+                v = np.asarray(sol["x"]).ravel()
+                x, inside = self._finish(np.clip(v[:m], self.u_lower, self.u_upper))
+                t = np.where(np.arange(len(t0)) == k, v[m + k], t_req)
+                residual = float(np.max(np.abs(np.asarray(self._h(self.to_u(x), t)))))
+                if inside and residual <= RESIDUAL_TOL:
+                    ends.append(float(v[m + k]))
+        return (min(ends), max(ends)) if ends else None
+
+    def _range_nlp(self, k: int) -> ca.Function:
+        """min sign * t_k subject to the held equalities, u in the box (one per target: the
+        objective's target differs, the graph is the closest-target one)."""
+        cached = self._range_solver
+        if cached is not None and cached[0] == k:
+            return cached[1]
+        t = ca.SX.sym("t", len(self.target_names))
+        sign = ca.SX.sym("sign")
+        g = ca.substitute(self.h, self.p, t)[self._ls_rows.tolist()]
+        nlp = {"x": ca.vertcat(self.u, t), "p": sign, "f": sign * t[k] / TARGET_SCALE, "g": g}
+        solver = box_ipopt_solver("target_range", nlp)
+        self._range_solver = (k, solver)
+        return solver
+
     def replan(self, targets: Mapping[str, float] | None = None,
                closest: bool = False) -> Solution:
         """Solve; when that fails, find the closest reachable targets.
@@ -138,4 +197,40 @@ class ClosestTargets:
         order = names + [n for n in self.target_names if n not in names]
         best = ", ".join(f"{n} = {_exact(near.targets[n], si_unit(kinds.get(n)))}"
                          for n in order)
-        return f"{head}; closest reachable: {best} (use --closest to accept it)"
+        return (f"{head}; closest reachable: {best} (use --closest to accept it)"
+                + self._why(requested, near, names))
+
+    def _why(self, requested: dict[str, float], near: Closest, names: list[str]) -> str:
+        """What stops the box: the faces its closest motion stands on, the range of the
+        first requested target with the others held, the equalities held besides the ones
+        that carry the requested targets, and the commands that would say or do more."""
+        kinds = self.problem.task.target_kinds
+        parts = []
+        u = self.to_u(near.x)
+        span = np.maximum(self.u_upper - self.u_lower, 1e-300)
+        low = u - self.u_lower <= 1e-6 * span
+        high = self.u_upper - u <= 1e-6 * span
+        faces = [f"{p.label} at its {'lower' if low[k] else 'upper'} bound"
+                 for k, p in enumerate(self.parameters) if low[k] or high[k]]
+        if faces:
+            shown = ", ".join(faces[:4]) + (f" and {len(faces) - 4} more" if len(faces) > 4
+                                             else "")
+            parts.append(f"the closest motion stands on the box's faces {shown}")
+        # The range of a target the request moves (one asked at its box value says nothing).
+        moved = [n for n in names if requested[n] != self.default_targets[n]]
+        name = (moved or names)[0]
+        held = {n: requested[n] for n in self.target_names if n != name}
+        span_t = self.target_range(name, held)
+        unit = si_unit(kinds.get(name))
+        others = " with the other targets as asked" if held else ""
+        if span_t is None:
+            parts.append(f"no motion of the box keeps the held equalities{others}")
+        else:
+            parts.append(f"{name} re-plans in {_inward(*span_t, unit)}{others}")
+        carrying = {c.equality for c in self.components if c.entry in names}
+        extra = sorted({c.equality for c in self.components if c.moving} - carrying)
+        if extra:
+            parts.append(f"held besides {', '.join(sorted(carrying))}: {', '.join(extra)} "
+                         f"(--equalities {','.join(sorted(carrying))} re-plans without them; "
+                         "motionspec reach maps what the box reaches either way)")
+        return "; " + "; ".join(parts) if parts else ""

@@ -84,6 +84,7 @@ class Replanner(FromBoxFile, ClosestTargets, TaskOutputs):
         self._lock = threading.Lock()
         self._build()
         self._closest_solver: ca.Function | None = None
+        self._range_solver: tuple[int, ca.Function] | None = None  # (target index, solver)
 
     # ------------------------------------------------------------------ construction
 
