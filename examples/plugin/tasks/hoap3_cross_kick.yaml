@@ -40,7 +40,7 @@ inequalities:
   - {type: joint_position}
   - {type: joint_velocity}
   - {type: joint_torque}
-  - {type: zmp, reserve: 0.1}     # planned 10 % inside the sole: its ZMP runs along the inner edge
+  - {type: zmp}
   # Capsules (ASSUMED shapes, from the sole rectangle and the URDF's leg lengths): each foot
   # by a capsule along its inner half (the side that meets the other foot: -y on the left
   # sole, +y on the right one), 2 cm high and wide, heel to toe; the right shin from the knee
@@ -56,9 +56,6 @@ inequalities:
     pairs: [[swing_foot, support_shin], [swing_foot, support_foot]]
     min_distance: 5 mm
     plan_margin: 2 mm                 # planned 7 mm apart: room for the inflated box
-  # The landing funnel over the landing (`foot_approach`, README "The ground"): without it the
-  # sole sweeps in low and fast and, in MuJoCo, lands 14 mm off its spot.
-  - {name: approach_left, type: foot_approach, foot: left, during: [0.75, 1]}
   # The floor and the contact wrench cone are added by default (`ground:`); the swing keeps
   # 1 cm of clearance through the middle of the motion (on the floor alone the optimum drags a
   # sole corner along the ground, which a physics engine turns into a fall).
@@ -67,7 +64,7 @@ inequalities:
      points: [[-5.4 cm, -3.65 cm, 0], [-5.4 cm, 3.65 cm, 0], [5.4 cm, -3.65 cm, 0],
               [5.4 cm, 3.65 cm, 0]]}
 backend: {name: taylor, points: 50, intervals: 100}
-solver: {max_iter: 1500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
+solver: {max_iter: 500, tol: 1.0e-8, sip_seconds: 900}   # a first run solves with interpreted kernels: slower
 inflate:
   parameters:
     - joints: [R_LAA_R_LFE_joint, R_LFE_R_KN_joint, R_KN_R_AFE_joint,
