@@ -118,7 +118,7 @@ def inflate(
         "box.json"),
     parameters: Annotated[str | None, typer.Option(
         "--parameters", help="the box's parameters instead of the task's inflate.parameters: "
-        "auto:K (the K coefficients that move the targets most), or NAME[i],... (joint or "
+        "auto:K (the K coefficients that move the targets most), or NAME\\[i],... (joint or "
         "group NAME, coefficient i; T for the duration)")] = None,
     max_pieces: Annotated[int | None, typer.Option(
         "--max-pieces", min=1, max=100_000_000,

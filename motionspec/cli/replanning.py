@@ -226,7 +226,7 @@ def atlas(
              "--equalities ball_contact (the seed's re-planning)")] = None,
     parameters: Annotated[str | None, typer.Option(
         "--parameters", help="each box's parameters instead of the task's "
-        "inflate.parameters, as for motionspec inflate: auto:K or NAME[i],...")] = None,
+        "inflate.parameters, as for motionspec inflate: auto:K or NAME\\[i],...")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Cover a range of targets with certified boxes (plan, certify, inflate, reach per
